@@ -1,0 +1,37 @@
+# sedlab: `make run` starts the lab, `make test` installs what is missing, builds and tests.
+PY := .venv/bin/python
+SEDSIM := engine/build/sedsim
+# Open MPI refuses to start as root unless told it may (containers, CI).
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+export OMPI_MCA_rmaps_base_oversubscribe := 0
+
+.PHONY: setup build engine run test test-fast lint format bench clean
+
+setup:
+	bash scripts/setup.sh
+
+build: engine
+
+engine:
+	$(MAKE) -C engine
+
+run: setup build
+	$(PY) -m server
+
+test: setup build
+	$(PY) -m pytest
+
+lint: setup
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+format: setup
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
+
+bench: setup build
+	$(PY) bench/work_precision.py
+
+clean:
+	$(MAKE) -C engine clean

@@ -1,0 +1,11 @@
+#include "fluid.h"
+
+void fluid_init(Fluid *f, const Scene *s)
+{
+    f->profile = s->profile;
+    f->speed = s->velocity;
+    f->ustar_kappa = s->shear_velocity / VON_KARMAN;
+    f->z0 = s->roughness / 30.0;
+    f->depth = s->depth;
+    f->exponent = s->power_exponent;
+}

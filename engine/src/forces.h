@@ -1,0 +1,92 @@
+/* forces.h: the force law on one grain, written once and used by every integrator.
+ *
+ * The acceleration of grain i with velocity v at height z is split as
+ *     a = rate (u_f - v) + a_other
+ * where rate (1/s) is the drag's relaxation rate (drag force / (m_eff |u_f - v|) times |u|),
+ * u_f = (u(z), 0, 0) is the fluid velocity and a_other holds weight, buoyancy and shear lift.
+ * This split lets the exponential integrator solve the drag relaxation exactly; the other
+ * integrators just add the two parts. Only the forces a scene switches on are evaluated. */
+#ifndef SEDSIM_FORCES_H
+#define SEDSIM_FORCES_H
+
+#include <math.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "fluid.h"
+#include "grains.h"
+#include "scene.h"
+
+typedef struct Physics {
+    Fluid fluid;
+    int drag;               /* enum DragLaw */
+    double drag_coefficient;
+    bool need_fluid;        /* a drag law or lift reads the fluid velocity */
+    bool need_lift;         /* lift on and the flow sheared */
+} Physics;
+
+/* Counts of evaluations, so a run can show what it computed (timing.json "counters"). */
+typedef struct ForceCounters {
+    uint64_t force_evaluations;
+    uint64_t fluid_evaluations;
+    uint64_t lift_evaluations;
+} ForceCounters;
+
+typedef struct Accel {
+    double rate;            /* drag relaxation rate, 1/s */
+    double ufx;             /* fluid velocity at the grain centre, m/s (x) */
+    double ax, ay, az;      /* all other accelerations, m/s^2 */
+} Accel;
+
+void physics_init(Physics *ph, const Scene *s);
+/* Derives each grain's force constants from its diameter and density. */
+void forces_grain_constants(const Scene *s, Grains *g);
+/* Drag force per relative speed, k = F/|u| (N s/m), for a grain of diameter d at speed |u|. */
+double drag_factor(const Scene *s, double d, double rel_speed);
+
+/* Terminal settling speed (m/s) of a grain in still fluid under the scene's drag law: the root of
+ * net weight = drag, found by bisection. 0 when nothing pulls the grain down. */
+double settling_speed(const Scene *s, double d, double rho);
+/* Drag response time m_eff / (dF/du) (s) at relative speed u: the stiff time scale an explicit
+ * integrator must resolve. At u = 0 it is the Stokes time (rho_s + Cm rho_f) d^2 / (18 mu). */
+double drag_response_time(const Scene *s, double d, double rho, double speed);
+
+/* The drag laws, as a relaxation rate (1/s) at relative speed |u| (m/s). Cd = 24/Re (1 + 0.15
+ * Re^0.687) is written times Re/24 so that Re = 0 needs no division. With unit mass constants
+ * (stokes = 3 pi mu d, quad = rho_f A / 2) the same function gives the drag factor F/|u|. */
+static inline double drag_rate(int law, double cd, double stokes_rate, double quad_rate,
+                               double re_per_speed, double speed)
+{
+    switch (law) {
+    case DRAG_STOKES: return stokes_rate;
+    case DRAG_CONSTANT: return quad_rate * cd * speed;
+    case DRAG_SCHILLER_NAUMANN: {
+        double re = re_per_speed * speed;
+        return re < 1000.0 ? stokes_rate * (1.0 + 0.15 * pow(re, 0.687)) : quad_rate * 0.44 * speed;
+    }
+    default: return 0.0;
+    }
+}
+
+/* The evaluator: acceleration parts of grain i at height z with velocity (vx, vy, vz). */
+static inline Accel forces_eval(const Physics *ph, const Grains *g, size_t i, double z, double vx,
+                                double vy, double vz)
+{
+    Accel a = {0.0, 0.0, 0.0, 0.0, g->body_az[i]};
+    if (ph->need_fluid) a.ufx = fluid_u(&ph->fluid, z);
+    if (ph->drag != DRAG_NONE) {
+        double ux = a.ufx - vx;
+        double speed = sqrt(ux * ux + vy * vy + vz * vz);
+        a.rate = drag_rate(ph->drag, ph->drag_coefficient, g->stokes_rate[i], g->quad_rate[i],
+                           g->re_per_speed[i], speed);
+    }
+    if (ph->need_lift) {
+        double r = g->radius[i];
+        double du_top = fluid_u(&ph->fluid, z + r) - vx;
+        double du_bot = fluid_u(&ph->fluid, z - r) - vx;
+        a.az += g->lift_factor[i] * (du_top * du_top - du_bot * du_bot);
+    }
+    return a;
+}
+
+#endif

@@ -1,0 +1,39 @@
+/* grains.h: the grains, one array per field (structure of arrays).
+ *
+ * Positions are kept inside the periodic box in x and y; image[] counts how often a grain
+ * crossed a periodic boundary so that the written trajectory is continuous (unwrapped). The
+ * per-grain force constants are derived once from diameter and density (forces.c). */
+#ifndef SEDSIM_GRAINS_H
+#define SEDSIM_GRAINS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+typedef struct Grains {
+    size_t n;
+    int64_t *id;
+    double *x, *y, *z;        /* m, centre position */
+    double *vx, *vy, *vz;     /* m/s */
+    int32_t *image_x, *image_y; /* periodic images crossed */
+    double *diameter;         /* m */
+    double *density;          /* kg/m^3 */
+    /* force constants per grain (see forces.h) */
+    double *radius;           /* m */
+    double *mass;             /* kg, rho_s V */
+    double *stokes_rate;      /* 1/s: 3 pi mu d / m_eff */
+    double *quad_rate;        /* 1/m: (1/2) rho_f (pi/4) d^2 / m_eff, times Cd |u| gives 1/s */
+    double *re_per_speed;     /* s/m: rho_f d / mu, times |u| gives Re */
+    double *lift_factor;      /* 1/m: (1/2) CL rho_f (pi/4) d^2 / m_eff */
+    double *body_az;          /* m/s^2: (weight + buoyancy) / m_eff along z */
+} Grains;
+
+void grains_alloc(Grains *g, size_t n);
+void grains_free(Grains *g);
+
+/* Unwrapped position component of grain i (continuous across periodic boundaries). */
+static inline double grains_unwrapped(double x, int32_t image, double length)
+{
+    return x + (double)image * length;
+}
+
+#endif

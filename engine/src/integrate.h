@@ -1,0 +1,34 @@
+/* integrate.h: time integrators for the grains' equations of motion, dx/dt = v, dv/dt = a(z, v),
+ * and the per-step work around them (bed contact, periodic wrap, blow-up check). */
+#ifndef SEDSIM_INTEGRATE_H
+#define SEDSIM_INTEGRATE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+
+#include "forces.h"
+#include "grains.h"
+#include "scene.h"
+
+typedef struct Stepper {
+    Physics physics;
+    int integrator;          /* enum Integrator */
+    double dt;               /* s */
+    bool nsv_half_term;
+    int bed_kind;            /* enum BedKind */
+    double bed_restitution, bed_tangential_restitution;
+    double length_x, length_y; /* periodic box, m */
+    double max_speed;        /* m/s */
+    ForceCounters counters;
+} Stepper;
+
+void stepper_init(Stepper *st, const Scene *s);
+
+/* Force evaluations one step of the integrator costs per grain. */
+int integrator_stages(int integrator);
+
+/* Advances grains lo..hi-1 by one time step. Returns the index of the first grain whose new
+ * state is not finite or is faster than max_speed (a numerical blow-up), or -1. */
+long advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi);
+
+#endif

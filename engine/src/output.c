@@ -1,0 +1,230 @@
+#include "output.h"
+
+#include <errno.h>
+#include <hdf5.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "timers.h"
+
+struct Output {
+    char dir[4096];
+    hid_t file, time, step, position, velocity;
+    size_t n;
+    long frames;
+    double length[3];
+    int csv;
+    double *buffer; /* n x 3 */
+};
+
+static const char *const run_files[] = {"particles.h5", "timing.json", "csv", NULL};
+
+int output_dir_free(const char *dir, Diag *d)
+{
+    struct stat st;
+    if (stat(dir, &st) != 0) return 0; /* will be created */
+    if (!S_ISDIR(st.st_mode)) {
+        diag_add(d, "-o", "output folder '%s' exists and is not a folder", dir);
+        return -1;
+    }
+    for (int i = 0; run_files[i]; i++) {
+        char path[4200];
+        snprintf(path, sizeof path, "%s/%s", dir, run_files[i]);
+        if (stat(path, &st) == 0) {
+            diag_add(d, "-o", "output folder '%s' holds another run (%s); choose another folder or "
+                     "remove that run first", dir, run_files[i]);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static int make_dirs(const char *dir)
+{
+    char buf[4096];
+    snprintf(buf, sizeof buf, "%s", dir);
+    for (char *p = buf + 1; *p; p++)
+        if (*p == '/') {
+            *p = '\0';
+            if (mkdir(buf, 0777) != 0 && errno != EEXIST) return -1;
+            *p = '/';
+        }
+    return mkdir(buf, 0777) != 0 && errno != EEXIST ? -1 : 0;
+}
+
+static hid_t extendible(hid_t group, const char *name, hid_t type, int rank, const hsize_t *cols,
+                        hsize_t chunk_frames)
+{
+    hsize_t dims[3] = {0, 0, 0}, maxdims[3] = {H5S_UNLIMITED, 0, 0}, chunk[3] = {chunk_frames, 0, 0};
+    for (int k = 1; k < rank; k++) dims[k] = maxdims[k] = chunk[k] = cols[k - 1];
+    hid_t space = H5Screate_simple(rank, dims, maxdims);
+    hid_t props = H5Pcreate(H5P_DATASET_CREATE);
+    H5Pset_chunk(props, rank, chunk);
+    hid_t ds = H5Dcreate2(group, name, type, space, H5P_DEFAULT, props, H5P_DEFAULT);
+    H5Pclose(props);
+    H5Sclose(space);
+    return ds;
+}
+
+static void write_fixed(hid_t group, const char *name, hid_t type, size_t n, const void *data)
+{
+    hsize_t dims[1] = {n};
+    hid_t space = H5Screate_simple(1, dims, NULL);
+    hid_t ds = H5Dcreate2(group, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    H5Dwrite(ds, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data);
+    H5Dclose(ds);
+    H5Sclose(space);
+}
+
+static void string_attribute(hid_t obj, const char *name, const char *text)
+{
+    hid_t type = H5Tcopy(H5T_C_S1);
+    H5Tset_size(type, H5T_VARIABLE);
+    H5Tset_cset(type, H5T_CSET_UTF8);
+    hid_t space = H5Screate(H5S_SCALAR);
+    hid_t attr = H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT);
+    H5Awrite(attr, type, &text);
+    H5Aclose(attr);
+    H5Sclose(space);
+    H5Tclose(type);
+}
+
+Output *output_open(const char *dir, const Scene *s, const char *scene_json,
+                    const char *physics_json, const Grains *g)
+{
+    if (make_dirs(dir) != 0) {
+        fprintf(stderr, "sedsim: cannot create output folder '%s': %s\n", dir, strerror(errno));
+        return NULL;
+    }
+    Output *o = calloc(1, sizeof *o);
+    snprintf(o->dir, sizeof o->dir, "%s", dir);
+    o->n = g->n;
+    o->csv = s->output_csv;
+    memcpy(o->length, s->domain_size, sizeof o->length);
+    o->buffer = malloc(sizeof(double) * 3 * (g->n ? g->n : 1));
+
+    char path[4200];
+    snprintf(path, sizeof path, "%s/particles.h5", dir);
+    H5Eset_auto2(H5E_DEFAULT, NULL, NULL); /* we report errors ourselves */
+    o->file = H5Fcreate(path, H5F_ACC_EXCL, H5P_DEFAULT, H5P_DEFAULT);
+    if (o->file < 0) {
+        fprintf(stderr, "sedsim: cannot create '%s'\n", path);
+        free(o->buffer);
+        free(o);
+        return NULL;
+    }
+    if (o->csv) {
+        snprintf(path, sizeof path, "%s/csv", dir);
+        if (make_dirs(path) != 0) {
+            fprintf(stderr, "sedsim: cannot create '%s': %s\n", path, strerror(errno));
+            output_close(o);
+            return NULL;
+        }
+    }
+    string_attribute(o->file, "scene", scene_json);
+    string_attribute(o->file, "physics", physics_json);
+    string_attribute(o->file, "units", "SI: m, s, kg; position unwrapped across periodic x, y");
+
+    hid_t particles = H5Gcreate2(o->file, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    write_fixed(particles, "id", H5T_NATIVE_INT64, g->n, g->id);
+    write_fixed(particles, "diameter", H5T_NATIVE_DOUBLE, g->n, g->diameter);
+    write_fixed(particles, "density", H5T_NATIVE_DOUBLE, g->n, g->density);
+    H5Gclose(particles);
+
+    /* chunks of about 1 MiB, or 1024 frames of few grains */
+    hsize_t per_frame = 3 * (hsize_t)(g->n ? g->n : 1);
+    hsize_t chunk_frames = (131072 + per_frame - 1) / per_frame;
+    if (chunk_frames > 1024) chunk_frames = 1024;
+    hid_t frames = H5Gcreate2(o->file, "frames", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    hsize_t cols[2] = {g->n, 3};
+    o->time = extendible(frames, "time", H5T_NATIVE_DOUBLE, 1, cols, 1024);
+    o->step = extendible(frames, "step", H5T_NATIVE_INT64, 1, cols, 1024);
+    o->position = extendible(frames, "position", H5T_NATIVE_DOUBLE, 3, cols, chunk_frames);
+    o->velocity = extendible(frames, "velocity", H5T_NATIVE_DOUBLE, 3, cols, chunk_frames);
+    H5Gclose(frames);
+    if (o->time < 0 || o->step < 0 || o->position < 0 || o->velocity < 0) {
+        fprintf(stderr, "sedsim: cannot create the frame datasets in '%s/particles.h5'\n", dir);
+        output_close(o);
+        return NULL;
+    }
+    return o;
+}
+
+static int append(hid_t ds, hid_t type, int rank, long frame, size_t n, const void *data)
+{
+    hsize_t dims[3] = {(hsize_t)frame + 1, n, 3};
+    if (H5Dset_extent(ds, dims) < 0) return -1;
+    hid_t file_space = H5Dget_space(ds);
+    hsize_t start[3] = {(hsize_t)frame, 0, 0}, count[3] = {1, n, 3};
+    H5Sselect_hyperslab(file_space, H5S_SELECT_SET, start, NULL, count, NULL);
+    hid_t mem_space = H5Screate_simple(rank, count, NULL);
+    herr_t err = H5Dwrite(ds, type, mem_space, file_space, H5P_DEFAULT, data);
+    H5Sclose(mem_space);
+    H5Sclose(file_space);
+    return err < 0 ? -1 : 0;
+}
+
+static int write_csv(const Output *o, const Grains *g)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%s/csv/trajectory.%ld.csv", o->dir, o->frames);
+    FILE *f = fopen(path, "w");
+    if (!f) return -1;
+    fprintf(f, "x,y,z,vx,vy,vz,id,diameter\n");
+    for (size_t i = 0; i < g->n; i++)
+        fprintf(f, "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%.9g\n",
+                grains_unwrapped(g->x[i], g->image_x[i], o->length[0]),
+                grains_unwrapped(g->y[i], g->image_y[i], o->length[1]), g->z[i], g->vx[i],
+                g->vy[i], g->vz[i], (long long)g->id[i], g->diameter[i]);
+    return fclose(f) == 0 ? 0 : -1;
+}
+
+int output_frame(Output *o, const Grains *g, long step, double t)
+{
+    int64_t step64 = step;
+    int err = append(o->time, H5T_NATIVE_DOUBLE, 1, o->frames, 1, &t);
+    err |= append(o->step, H5T_NATIVE_INT64, 1, o->frames, 1, &step64);
+    for (size_t i = 0; i < g->n; i++) {
+        o->buffer[3 * i + 0] = grains_unwrapped(g->x[i], g->image_x[i], o->length[0]);
+        o->buffer[3 * i + 1] = grains_unwrapped(g->y[i], g->image_y[i], o->length[1]);
+        o->buffer[3 * i + 2] = g->z[i];
+    }
+    err |= append(o->position, H5T_NATIVE_DOUBLE, 3, o->frames, g->n, o->buffer);
+    for (size_t i = 0; i < g->n; i++) {
+        o->buffer[3 * i + 0] = g->vx[i];
+        o->buffer[3 * i + 1] = g->vy[i];
+        o->buffer[3 * i + 2] = g->vz[i];
+    }
+    err |= append(o->velocity, H5T_NATIVE_DOUBLE, 3, o->frames, g->n, o->buffer);
+    if (!err && o->csv) err = write_csv(o, g);
+    if (!err) err = H5Fflush(o->file, H5F_SCOPE_LOCAL) < 0 ? -1 : 0;
+    if (err) {
+        fprintf(stderr, "sedsim: cannot write frame %ld to '%s' (disk full?)\n", o->frames, o->dir);
+        return -1;
+    }
+    o->frames++;
+    return 0;
+}
+
+void output_close(Output *o)
+{
+    if (!o) return;
+    hid_t ids[] = {o->time, o->step, o->position, o->velocity};
+    for (int k = 0; k < 4; k++)
+        if (ids[k] > 0) H5Dclose(ids[k]);
+    if (o->file > 0) H5Fclose(o->file);
+    free(o->buffer);
+    free(o);
+}
+
+int output_write_text(const char *dir, const char *name, const char *text)
+{
+    char path[4200];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    FILE *f = fopen(path, "w");
+    if (!f) return -1;
+    fputs(text, f);
+    return fclose(f) == 0 ? 0 : -1;
+}

@@ -1,0 +1,31 @@
+/* output.h: what a run leaves in its output folder.
+ *   particles.h5  /particles/{id,diameter,density}; /frames/{time,step}; /frames/position and
+ *                 /frames/velocity shaped (frames, N, 3), positions unwrapped (continuous across
+ *                 the periodic x and y boundaries); root attributes "scene" (the resolved scene
+ *                 as JSON) and "physics" (what was switched on). Each frame is flushed as it is
+ *                 written, so a killed run keeps what it wrote.
+ *   csv/trajectory.K.csv  one file per frame when output.csv is on (ParaView reads the series)
+ *   timing.json   written by main.c at the end */
+#ifndef SEDSIM_OUTPUT_H
+#define SEDSIM_OUTPUT_H
+
+#include "diag.h"
+#include "grains.h"
+#include "scene.h"
+
+typedef struct Output Output;
+
+/* Checks that `dir` can take a new run: it may not exist yet or be empty of runs. Returns 0, or
+ * adds a message naming the folder. Changes nothing on disk. */
+int output_dir_free(const char *dir, Diag *d);
+
+/* Creates the folder and the files. On failure prints why and returns NULL (exit code 4). */
+Output *output_open(const char *dir, const Scene *s, const char *scene_json,
+                    const char *physics_json, const Grains *g);
+/* Appends one frame; returns 0, or -1 after printing why. */
+int output_frame(Output *o, const Grains *g, long step, double t);
+void output_close(Output *o);
+/* Writes a text file (timing.json) into the folder; returns 0 or -1. */
+int output_write_text(const char *dir, const char *name, const char *text);
+
+#endif

@@ -1,0 +1,474 @@
+/* params.c: the parameter table and everything that reads it (scene files, overrides, range
+ * checks, --help, --schema). */
+#include "params.h"
+
+#include <cJSON.h>
+#include <errno.h>
+#include <math.h>
+#include <stdbool.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *const profile_choices[] = {"still", "uniform", "linear", "log", "power", NULL};
+static const char *const drag_choices[] = {"none", "constant", "stokes", "schiller-naumann", NULL};
+static const char *const bed_choices[] = {"none", "flat", NULL};
+static const char *const integrator_choices[] = {"euler", "nsv", "verlet", "rk4", "exponential",
+                                                 NULL};
+static const char *const mode_choices[] = {"replicated", "domain", NULL};
+
+#define AT(field) offsetof(Scene, field)
+#define NUM(key, unit, def, lo, hi, field, help) {key, P_NUMBER, unit, def, lo, hi, NULL, AT(field), help}
+#define INT(key, def, lo, hi, field, help) {key, P_INTEGER, "", def, lo, hi, NULL, AT(field), help}
+#define BOOL(key, def, field, help) {key, P_BOOL, "", def, 0, 1, NULL, AT(field), help}
+#define CHOICE(key, def, list, field, help) {key, P_CHOICE, "", def, 0, 0, list, AT(field), help}
+#define VEC3(key, unit, def, lo, hi, field, help) {key, P_VEC3, unit, def, lo, hi, NULL, AT(field), help}
+
+/* The default scene: one 0.5 mm quartz grain saltating over a flat bed in a log-law flow of
+ * water at 20 C (u* = 0.03 m/s, a Shields parameter of about 0.11: above the threshold). */
+const ParamSpec param_table[] = {
+    INT("particles.count", "1", 1, 2e7, count, "number of grains"),
+    NUM("particles.diameter", "m", "5e-4", 1e-6, 0.1, diameter,
+        "grain diameter d (sand: 6.25e-5 to 2e-3 m)"),
+    NUM("particles.density", "kg/m^3", "2650", 1, 25000, density,
+        "grain density rho_s (quartz: 2650 kg/m^3)"),
+
+    NUM("fluid.density", "kg/m^3", "998.2", 0, 20000, fluid_density,
+        "fluid density rho_f (water at 20 C: 998.2 kg/m^3; 0 for vacuum)"),
+    NUM("fluid.viscosity", "Pa s", "1.002e-3", 1e-7, 100, viscosity,
+        "dynamic viscosity mu of the fluid (water at 20 C: 1.002e-3 Pa s)"),
+    CHOICE("fluid.profile", "\"log\"", profile_choices, profile,
+           "streamwise velocity profile u(z): still, uniform (U), linear (U z/H), "
+           "log ((u_star/kappa) ln(z/z0)), power (U (z/H)^p)"),
+    NUM("fluid.velocity", "m/s", "0", -20, 20, velocity,
+        "uniform speed U, or the surface speed U of the linear and power profiles"),
+    NUM("fluid.shear_velocity", "m/s", "0.03", 0, 2, shear_velocity,
+        "shear velocity u* of the log law"),
+    NUM("fluid.roughness", "m", "1.25e-3", 1e-7, 1, roughness,
+        "bed roughness height k_s of the log law (z0 = k_s/30; k_s is about 2 to 3 d)"),
+    NUM("fluid.depth", "m", "0.1", 1e-4, 1000, depth,
+        "flow depth H: the profile is held at its surface value above it"),
+    NUM("fluid.power_exponent", "", "0.142857142857", 0.01, 1, power_exponent,
+        "exponent p of the power profile (1/7 for a turbulent channel)"),
+
+    NUM("forces.gravity", "m/s^2", "9.81", 0, 100, gravity,
+        "gravitational acceleration g along -z (0 switches weight and buoyancy off)"),
+    BOOL("forces.buoyancy", "true", buoyancy, "buoyancy rho_f g V, acting upwards"),
+    CHOICE("forces.drag", "\"schiller-naumann\"", drag_choices, drag,
+           "drag law: none, constant (Cd), stokes (24/Re), schiller-naumann "
+           "(24/Re (1 + 0.15 Re^0.687), 0.44 from Re = 1000)"),
+    NUM("forces.drag_coefficient", "", "0.44", 0, 100, drag_coefficient,
+        "drag coefficient Cd of the constant law (0.4 to 0.5 in the Newton regime)"),
+    BOOL("forces.lift", "true", lift,
+         "shear lift 1/2 CL rho_f (pi/4) d^2 (du_top^2 - du_bot^2), vertical"),
+    NUM("forces.lift_coefficient", "", "0.2", 0, 10, lift_coefficient,
+        "lift coefficient CL (0.2 in Wiberg and Smith's saltation model)"),
+    BOOL("forces.added_mass", "false", added_mass,
+         "added mass: Cm rho_f V joins the grain's inertia"),
+    NUM("forces.added_mass_coefficient", "", "0.5", 0, 5, added_mass_coefficient,
+        "added-mass coefficient Cm (0.5 for a sphere)"),
+
+    CHOICE("bed.kind", "\"flat\"", bed_choices, bed_kind,
+           "the bed at z = 0: none, or flat (grains bounce off it)"),
+    NUM("bed.restitution", "", "0.65", 0, 1, bed_restitution,
+        "normal coefficient of restitution e of a grain hitting the bed"),
+    NUM("bed.tangential_restitution", "", "1", 0, 1, bed_tangential_restitution,
+        "fraction of the along-bed velocity a grain keeps at an impact (1: smooth bed)"),
+
+    VEC3("domain.size", "m", "[1, 0.1, 0.1]", 1e-6, 1e6, domain_size,
+         "box [Lx, Ly, Lz] above the bed; periodic in x and y"),
+
+    VEC3("initial.position", "m", "[0, 0.05, 0.0005]", -1e6, 1e6, initial_position,
+         "position [x, y, z] of the grain's centre at t = 0 (z is the height above the bed)"),
+    VEC3("initial.velocity", "m/s", "[0.2, 0, 0.15]", -100, 100, initial_velocity,
+         "velocity [vx, vy, vz] of the grain at t = 0"),
+
+    NUM("time.dt", "s", "1e-5", 1e-9, 10, dt, "time step"),
+    NUM("time.duration", "s", "1", 0, 1e6, duration, "simulated time"),
+    CHOICE("time.integrator", "\"exponential\"", integrator_choices, integrator,
+           "time integrator: euler (explicit), nsv (the lesson's Newton-Stormer-Verlet update), "
+           "verlet (velocity Verlet), rk4 (classic Runge-Kutta), exponential (drag relaxation "
+           "solved exactly over each step: stable at any dt)"),
+    BOOL("time.nsv_half_term", "false", nsv_half_term,
+         "nsv only: add the lesson's optional 1/2 a dt^2 to the position update"),
+    NUM("time.max_speed", "m/s", "100", 1e-6, 1e5, max_speed,
+        "a grain faster than this counts as a numerical blow-up (exit 3)"),
+
+    NUM("output.interval", "s", "1e-3", 0, 1e6, output_interval,
+        "simulated time between frames (rounded to whole steps; 0: every step)"),
+    BOOL("output.csv", "false", output_csv,
+         "also write csv/trajectory.K.csv, one file per frame, for ParaView"),
+    NUM("output.progress", "", "100", 0, 10000, progress_lines,
+        "number of progress lines printed over the run"),
+
+    CHOICE("parallel.mode", "\"replicated\"", mode_choices, parallel_mode,
+           "how ranks share the work under mpirun: replicated (every rank holds all grains, "
+           "advances its share, all-gather each step)"),
+};
+const int param_count = (int)(sizeof param_table / sizeof param_table[0]);
+
+static const ParamSpec *find_spec(const char *key)
+{
+    for (int i = 0; i < param_count; i++)
+        if (strcmp(param_table[i].key, key) == 0) return &param_table[i];
+    return NULL;
+}
+
+/* Is `prefix` a section (a.b) above some parameter? */
+static bool is_section(const char *prefix)
+{
+    size_t n = strlen(prefix);
+    for (int i = 0; i < param_count; i++)
+        if (strncmp(param_table[i].key, prefix, n) == 0 && param_table[i].key[n] == '.') return true;
+    return false;
+}
+
+static int edit_distance(const char *a, const char *b)
+{
+    int la = (int)strlen(a), lb = (int)strlen(b);
+    if (la > 63 || lb > 63) return 99;
+    int row[64];
+    for (int j = 0; j <= lb; j++) row[j] = j;
+    for (int i = 1; i <= la; i++) {
+        int diag = row[0];
+        row[0] = i;
+        for (int j = 1; j <= lb; j++) {
+            int up = row[j];
+            int best = diag + (a[i - 1] != b[j - 1]);
+            if (row[j] + 1 < best) best = row[j] + 1;
+            if (row[j - 1] + 1 < best) best = row[j - 1] + 1;
+            row[j] = best;
+            diag = up;
+        }
+    }
+    return row[lb];
+}
+
+static void unknown_key(Diag *d, const char *key)
+{
+    const char *best = NULL;
+    int best_dist = 5;
+    for (int i = 0; i < param_count; i++) {
+        int dist = edit_distance(key, param_table[i].key);
+        if (dist < best_dist) best_dist = dist, best = param_table[i].key;
+    }
+    if (best)
+        diag_add(d, key, "unknown key; did you mean '%s'? (sedsim --help lists every key)", best);
+    else
+        diag_add(d, key, "unknown key (sedsim --help lists every key)");
+}
+
+static void describe_value(const cJSON *v, char *buf, size_t n)
+{
+    char *text = cJSON_PrintUnformatted(v);
+    snprintf(buf, n, "%s", text ? text : "?");
+    if (strlen(buf) > 60) strcpy(buf + 57, "...");
+    free(text);
+}
+
+static void range_text(const ParamSpec *s, char *buf, size_t n)
+{
+    if (s->type == P_CHOICE) {
+        size_t used = 0;
+        buf[0] = '\0';
+        for (int i = 0; s->choices[i]; i++)
+            used += (size_t)snprintf(buf + used, used < n ? n - used : 0, "%s%s", i ? " | " : "",
+                                     s->choices[i]);
+    } else if (s->type == P_BOOL) {
+        snprintf(buf, n, "true | false");
+    } else {
+        snprintf(buf, n, "%g to %g%s%s", s->min, s->max, s->unit[0] ? " " : "", s->unit);
+    }
+}
+
+static const char *type_name(ParamType t)
+{
+    switch (t) {
+    case P_NUMBER: return "a number";
+    case P_INTEGER: return "a whole number";
+    case P_BOOL: return "true or false";
+    case P_CHOICE: return "one of the names";
+    case P_VEC3: return "a list of 3 numbers";
+    }
+    return "?";
+}
+
+/* Converts one JSON value into the scene field; adds a message naming key, value, allowed
+ * range and unit when it does not fit. */
+static void store_value(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *d)
+{
+    char got[80], allowed[200];
+    describe_value(v, got, sizeof got);
+    range_text(s, allowed, sizeof allowed);
+    const char *unit = s->unit[0] ? s->unit : "dimensionless";
+    char *field = (char *)scene + s->offset;
+
+    switch (s->type) {
+    case P_NUMBER:
+    case P_INTEGER: {
+        if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble)) {
+            diag_add(d, s->key, "expected %s (%s), got %s; allowed %s", type_name(s->type), unit,
+                     got, allowed);
+            return;
+        }
+        double x = v->valuedouble;
+        if (s->type == P_INTEGER && x != floor(x)) {
+            diag_add(d, s->key, "expected a whole number, got %s; allowed %s", got, allowed);
+            return;
+        }
+        if (x < s->min || x > s->max) {
+            diag_add(d, s->key, "value %s %s is out of range; allowed %s (%s)", got,
+                     s->unit[0] ? s->unit : "", allowed, s->help);
+            return;
+        }
+        if (s->type == P_INTEGER) *(int *)field = (int)x;
+        else *(double *)field = x;
+        return;
+    }
+    case P_BOOL:
+        if (!cJSON_IsBool(v)) {
+            diag_add(d, s->key, "expected true or false, got %s (%s)", got, s->help);
+            return;
+        }
+        *(bool *)field = cJSON_IsTrue(v);
+        return;
+    case P_CHOICE:
+        if (cJSON_IsString(v))
+            for (int i = 0; s->choices[i]; i++)
+                if (strcmp(v->valuestring, s->choices[i]) == 0) {
+                    *(int *)field = i;
+                    return;
+                }
+        diag_add(d, s->key, "value %s is not allowed; allowed %s", got, allowed);
+        return;
+    case P_VEC3: {
+        if (!cJSON_IsArray(v) || cJSON_GetArraySize(v) != 3) {
+            diag_add(d, s->key, "expected a list of 3 numbers (%s), got %s", unit, got);
+            return;
+        }
+        double *out = (double *)field;
+        for (int i = 0; i < 3; i++) {
+            const cJSON *c = cJSON_GetArrayItem(v, i);
+            if (!cJSON_IsNumber(c) || !isfinite(c->valuedouble) || c->valuedouble < s->min ||
+                c->valuedouble > s->max) {
+                diag_add(d, s->key, "component %d of %s is not a number in %s", i, got, allowed);
+                return;
+            }
+            out[i] = c->valuedouble;
+        }
+        return;
+    }
+    }
+}
+
+/* A value given on the command line: JSON if it parses, else a bare word (a string). */
+static cJSON *parse_cli_value(const char *text)
+{
+    cJSON *v = cJSON_Parse(text);
+    if (v) return v;
+    return cJSON_CreateString(text);
+}
+
+static void set_value(cJSON **values, const char *key, cJSON *v, Diag *d)
+{
+    const ParamSpec *s = find_spec(key);
+    if (!s) {
+        unknown_key(d, key);
+        cJSON_Delete(v);
+        return;
+    }
+    int i = (int)(s - param_table);
+    cJSON_Delete(values[i]);
+    values[i] = v;
+}
+
+/* Walks a scene file's object: leaves are parameters, objects are sections. */
+static void walk(const cJSON *obj, const char *prefix, cJSON **values, Diag *d)
+{
+    for (const cJSON *c = obj->child; c; c = c->next) {
+        char key[256];
+        snprintf(key, sizeof key, "%s%s%s", prefix, prefix[0] ? "." : "", c->string);
+        if (find_spec(key)) set_value(values, key, cJSON_Duplicate(c, 1), d);
+        else if (cJSON_IsObject(c) && is_section(key)) walk(c, key, values, d);
+        else if (is_section(key))
+            diag_add(d, key, "is a section: expected an object of keys, got a value");
+        else unknown_key(d, key);
+    }
+}
+
+static char *read_file(const char *path, Diag *d)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        diag_add(d, "-", "cannot open scene file '%s': %s", path, strerror(errno));
+        return NULL;
+    }
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    if (n < 0 || n > (64L << 20)) {
+        diag_add(d, "-", "scene file '%s' is not a readable file under 64 MiB", path);
+        fclose(f);
+        return NULL;
+    }
+    char *text = malloc((size_t)n + 1);
+    size_t got = fread(text, 1, (size_t)n, f);
+    fclose(f);
+    text[got] = '\0';
+    return text;
+}
+
+static void load_file(const char *path, cJSON **values, Diag *d)
+{
+    char *text = read_file(path, d);
+    if (!text) return;
+    const char *end = NULL;
+    cJSON *root = cJSON_ParseWithOpts(text, &end, 1);
+    if (!root) {
+        int line = 1, col = 1;
+        for (const char *p = text; end && p < end; p++) {
+            if (*p == '\n') line++, col = 1;
+            else col++;
+        }
+        diag_add(d, "-", "scene file '%s' is not valid JSON (line %d, column %d)", path, line, col);
+    } else if (!cJSON_IsObject(root)) {
+        diag_add(d, "-", "scene file '%s' must hold a JSON object of sections", path);
+    } else {
+        walk(root, "", values, d);
+    }
+    cJSON_Delete(root);
+    free(text);
+}
+
+static void apply_overrides(int n, char *const *list, cJSON **values, Diag *d)
+{
+    for (int i = 0; i < n && list[i]; i++) {
+        const char *eq = strchr(list[i], '=');
+        if (!eq || eq == list[i]) {
+            diag_add(d, list[i], "an override is written key.path=value");
+            continue;
+        }
+        char key[256];
+        snprintf(key, sizeof key, "%.*s", (int)(eq - list[i]), list[i]);
+        set_value(values, key, parse_cli_value(eq + 1), d);
+    }
+}
+
+/* Puts value v under the dotted key in a nested object. */
+static void nest(cJSON *root, const char *key, cJSON *v)
+{
+    char buf[256];
+    snprintf(buf, sizeof buf, "%s", key);
+    cJSON *at = root;
+    char *part = buf;
+    for (char *dot; (dot = strchr(part, '.')); part = dot + 1) {
+        *dot = '\0';
+        cJSON *next = cJSON_GetObjectItemCaseSensitive(at, part);
+        if (!next) next = cJSON_AddObjectToObject(at, part);
+        at = next;
+    }
+    cJSON_AddItemToObject(at, part, v);
+}
+
+int scene_check(const Scene *s, Diag *d); /* scene.c: checks that involve several keys */
+
+int scene_load(Scene *scene, cJSON **resolved, const char *const *preset, const char *scene_path,
+               int n_overrides, char *const *overrides, Diag *d)
+{
+    cJSON *values[sizeof param_table / sizeof param_table[0]];
+    for (int i = 0; i < param_count; i++) values[i] = cJSON_Parse(param_table[i].default_json);
+
+    int n_preset = 0;
+    while (preset && preset[n_preset]) n_preset++;
+    apply_overrides(n_preset, (char *const *)preset, values, d);
+    if (scene_path) load_file(scene_path, values, d);
+    apply_overrides(n_overrides, overrides, values, d);
+
+    memset(scene, 0, sizeof *scene);
+    for (int i = 0; i < param_count; i++) store_value(&param_table[i], values[i], scene, d);
+    if (d->count == 0) scene_check(scene, d);
+
+    *resolved = cJSON_CreateObject();
+    for (int i = 0; i < param_count; i++) nest(*resolved, param_table[i].key, values[i]);
+    return d->count;
+}
+
+const char *choice_name(const char *key, int value)
+{
+    const ParamSpec *s = find_spec(key);
+    return s && s->choices ? s->choices[value] : "?";
+}
+
+void params_print_help(FILE *out)
+{
+    fprintf(out, "Scene parameters (set in SCENE.json as nested objects, or as key.path=value):\n\n");
+    for (int i = 0; i < param_count; i++) {
+        const ParamSpec *s = &param_table[i];
+        char allowed[200];
+        range_text(s, allowed, sizeof allowed);
+        fprintf(out, "  %-32s default %s; allowed %s\n      %s\n", s->key, s->default_json, allowed,
+                s->help);
+    }
+}
+
+static cJSON *schema_of(const ParamSpec *s)
+{
+    cJSON *p = cJSON_CreateObject();
+    switch (s->type) {
+    case P_NUMBER:
+    case P_INTEGER:
+        cJSON_AddStringToObject(p, "type", s->type == P_NUMBER ? "number" : "integer");
+        cJSON_AddNumberToObject(p, "minimum", s->min);
+        cJSON_AddNumberToObject(p, "maximum", s->max);
+        break;
+    case P_BOOL: cJSON_AddStringToObject(p, "type", "boolean"); break;
+    case P_CHOICE: {
+        cJSON_AddStringToObject(p, "type", "string");
+        cJSON *e = cJSON_AddArrayToObject(p, "enum");
+        for (int i = 0; s->choices[i]; i++) cJSON_AddItemToArray(e, cJSON_CreateString(s->choices[i]));
+        break;
+    }
+    case P_VEC3: {
+        cJSON_AddStringToObject(p, "type", "array");
+        cJSON *items = cJSON_AddObjectToObject(p, "items");
+        cJSON_AddStringToObject(items, "type", "number");
+        cJSON_AddNumberToObject(items, "minimum", s->min);
+        cJSON_AddNumberToObject(items, "maximum", s->max);
+        cJSON_AddNumberToObject(p, "minItems", 3);
+        cJSON_AddNumberToObject(p, "maxItems", 3);
+        break;
+    }
+    }
+    cJSON_AddItemToObject(p, "default", cJSON_Parse(s->default_json));
+    cJSON_AddStringToObject(p, "x-unit", s->unit);
+    cJSON_AddStringToObject(p, "description", s->help);
+    return p;
+}
+
+void params_print_schema(FILE *out)
+{
+    cJSON *root = cJSON_CreateObject();
+    cJSON_AddStringToObject(root, "$schema", "https://json-schema.org/draft/2020-12/schema");
+    cJSON_AddStringToObject(root, "title", "sedsim scene");
+    cJSON_AddStringToObject(root, "type", "object");
+    cJSON_AddFalseToObject(root, "additionalProperties");
+    cJSON *props = cJSON_AddObjectToObject(root, "properties");
+    for (int i = 0; i < param_count; i++) {
+        const ParamSpec *s = &param_table[i];
+        char section[64];
+        const char *dot = strchr(s->key, '.');
+        snprintf(section, sizeof section, "%.*s", (int)(dot - s->key), s->key);
+        cJSON *sec = cJSON_GetObjectItemCaseSensitive(props, section);
+        if (!sec) {
+            sec = cJSON_AddObjectToObject(props, section);
+            cJSON_AddStringToObject(sec, "type", "object");
+            cJSON_AddFalseToObject(sec, "additionalProperties");
+            cJSON_AddObjectToObject(sec, "properties");
+        }
+        cJSON_AddItemToObject(cJSON_GetObjectItemCaseSensitive(sec, "properties"), dot + 1,
+                              schema_of(s));
+    }
+    char *text = cJSON_Print(root);
+    fprintf(out, "%s\n", text);
+    free(text);
+    cJSON_Delete(root);
+}

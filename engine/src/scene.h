@@ -1,0 +1,64 @@
+/* scene.h: the resolved, typed description of one simulation.
+ *
+ * Every field here is filled from the parameter table in params.c (one entry per field, with
+ * its unit, default, limits and help). Nothing else sets a scene: change the table, not this
+ * struct alone. SI units throughout. */
+#ifndef SEDSIM_SCENE_H
+#define SEDSIM_SCENE_H
+
+#include <stdbool.h>
+
+/* Choice lists: the order must match the choice strings in params.c. */
+enum FluidProfile { PROFILE_STILL, PROFILE_UNIFORM, PROFILE_LINEAR, PROFILE_LOG, PROFILE_POWER };
+enum DragLaw { DRAG_NONE, DRAG_CONSTANT, DRAG_STOKES, DRAG_SCHILLER_NAUMANN };
+enum BedKind { BED_NONE, BED_FLAT };
+enum Integrator { INT_EULER, INT_NSV, INT_VERLET, INT_RK4, INT_EXPONENTIAL };
+enum ParallelMode { MODE_REPLICATED, MODE_DOMAIN };
+
+typedef struct Scene {
+    /* particles */
+    int count;                 /* number of grains */
+    double diameter;           /* m */
+    double density;            /* kg/m^3 */
+    /* fluid */
+    double fluid_density;      /* kg/m^3 */
+    double viscosity;          /* Pa s (dynamic) */
+    int profile;               /* enum FluidProfile */
+    double velocity;           /* m/s: uniform speed, or surface speed (linear, power) */
+    double shear_velocity;     /* m/s: u* of the log law */
+    double roughness;          /* m: Nikuradse k_s of the log law; z0 = k_s/30 */
+    double depth;              /* m: flow depth H */
+    double power_exponent;     /* 1/m of the power law u = U (z/H)^(1/m) */
+    /* forces */
+    double gravity;            /* m/s^2, acting along -z */
+    bool buoyancy;
+    int drag;                  /* enum DragLaw */
+    double drag_coefficient;   /* Cd for the constant law */
+    bool lift;
+    double lift_coefficient;   /* CL */
+    bool added_mass;
+    double added_mass_coefficient; /* Cm */
+    /* bed */
+    int bed_kind;              /* enum BedKind */
+    double bed_restitution;    /* normal coefficient of restitution at the bed */
+    double bed_tangential_restitution; /* kept fraction of the along-bed velocity at impact */
+    /* domain */
+    double domain_size[3];     /* m; periodic in x and y */
+    /* initial condition */
+    double initial_position[3]; /* m */
+    double initial_velocity[3]; /* m/s */
+    /* time */
+    double dt;                 /* s */
+    double duration;           /* s */
+    int integrator;            /* enum Integrator */
+    bool nsv_half_term;        /* the lesson's optional 1/2 a dt^2 position term */
+    double max_speed;          /* m/s: a grain faster than this is a numerical blow-up */
+    /* output */
+    double output_interval;    /* s between frames */
+    bool output_csv;
+    double progress_lines;     /* number of progress lines printed over a run */
+    /* parallel */
+    int parallel_mode;         /* enum ParallelMode */
+} Scene;
+
+#endif

@@ -1,0 +1,3 @@
+#include "timers.h"
+
+double timer_seconds[T_COUNT];

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Installs everything sedlab needs that is missing: Debian packages (apt-get) and a Python
+# virtual environment in .venv with the pinned packages of requirements.txt.
+# Safe to run again: it only installs what is not there yet. `make setup` calls it, and so does
+# the Docker image, so the same steps are exercised by CI.
+#   SEDLAB_SETUP_PROFILE=runtime  installs only what running the lab needs (no browser, no ParaView).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+profile=${SEDLAB_SETUP_PROFILE:-full}
+build_pkgs=(build-essential pkg-config openmpi-bin libopenmpi-dev libhdf5-dev libcjson-dev
+            python3 python3-venv python3-pip)
+test_pkgs=(paraview xvfb xauth chromium lammps)
+pkgs=("${build_pkgs[@]}")
+[ "$profile" = full ] && pkgs+=("${test_pkgs[@]}")
+
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# Python: a venv at .venv holding the pinned packages. Rebuilt only when requirements change.
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+stamp=.venv/.requirements.sha256
+want=$(sha256sum requirements.txt | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -r requirements.txt
+  echo "$want" > "$stamp"
+fi
+echo "setup: done (profile $profile)"
