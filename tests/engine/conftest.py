@@ -1,0 +1,92 @@
+"""Helpers for the engine tests: run the built `sedsim` binary and read what it wrote."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SEDSIM = ROOT / "engine" / "build" / "sedsim"
+
+# Open MPI refuses to start as root unless told it may (CI and containers run as root).
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+
+
+@dataclass
+class Result:
+    returncode: int
+    stdout: str
+    stderr: str
+    outdir: Path
+
+    def frames(self) -> dict[str, np.ndarray]:
+        with h5py.File(self.outdir / "particles.h5", "r") as f:
+            return {
+                "time": f["frames/time"][:],
+                "step": f["frames/step"][:],
+                "position": f["frames/position"][:],
+                "velocity": f["frames/velocity"][:],
+                "diameter": f["particles/diameter"][:],
+                "density": f["particles/density"][:],
+            }
+
+    def scene(self) -> dict:
+        with h5py.File(self.outdir / "particles.h5", "r") as f:
+            return json.loads(f.attrs["scene"])
+
+    def timing(self) -> dict:
+        return json.loads((self.outdir / "timing.json").read_text())
+
+
+def run_sedsim(outdir: Path | None, *args: str, timeout: float = 120, quiet: bool = True) -> Result:
+    """Runs sedsim with key=value arguments; outdir=None runs without -o (e.g. --check)."""
+    cmd = [str(SEDSIM), *args]
+    if quiet:
+        cmd.append("output.progress=0")
+    if outdir is not None:
+        cmd += ["-o", str(outdir)]
+    env = {**os.environ, **MPI_ENV}
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    return Result(p.returncode, p.stdout, p.stderr, outdir if outdir else Path())
+
+
+@pytest.fixture(scope="session", autouse=True)
+def built_engine() -> Path:
+    if not SEDSIM.exists():
+        pytest.fail(f"{SEDSIM} is missing: run `make build` first")
+    return SEDSIM
+
+
+@pytest.fixture
+def sedsim(tmp_path: Path):
+    """Call as sedsim('key=value', ...); each call writes a fresh folder under tmp_path."""
+    counter = {"n": 0}
+
+    def call(*args: str, **kw) -> Result:
+        counter["n"] += 1
+        return run_sedsim(tmp_path / f"run{counter['n']}", *args, **kw)
+
+    return call
+
+
+# Water at 20 C and quartz, as in the physics sheet (and the engine's defaults).
+G = 9.81
+RHO_F = 998.2
+MU = 1.002e-3
+RHO_S = 2650.0
+
+# A grain alone in still water with nothing but weight, buoyancy and the chosen drag.
+STILL_WATER = (
+    "fluid.profile=still",
+    "bed.kind=none",
+    "forces.lift=false",
+    "initial.position=[0,0,0]",
+    "initial.velocity=[0,0,0]",
+)
