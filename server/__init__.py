@@ -1,0 +1,1 @@
+"""sedlab job service: runs engine scenes under mpirun and hands back their files."""

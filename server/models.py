@@ -1,0 +1,89 @@
+"""Run states and the request and response bodies of the API."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class RunStatus(StrEnum):
+    QUEUED = "queued"
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+    TIMED_OUT = "timed_out"
+    LOST = "lost"
+
+    @property
+    def finished(self) -> bool:
+        return self not in (RunStatus.QUEUED, RunStatus.RUNNING)
+
+
+class RunRequest(BaseModel):
+    """A parameter set for the engine and how to run it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    scene: dict[str, Any] = Field(
+        default_factory=dict, description="engine keys by section, as in `sedsim --schema`"
+    )
+    ranks: int = Field(default=1, ge=1, le=1024, description="MPI ranks")
+    mode: str | None = Field(
+        default=None,
+        max_length=32,
+        description="parallel mode (the engine's parallel.mode); the scene's value if omitted",
+    )
+    oversubscribe: bool = Field(
+        default=False, description="allow more ranks than cores (timing exercises)"
+    )
+    wall_seconds: float | None = Field(
+        default=None, gt=0, le=86400, description="wall-time limit; the service default if omitted"
+    )
+    label: str = Field(default="", max_length=200, description="free text shown in run lists")
+
+
+class SessionRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = Field(
+        min_length=1,
+        max_length=64,
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9 ._@-]*$",
+        description="student",
+    )
+
+
+class SessionOut(BaseModel):
+    token: str
+    student: str
+
+
+class FieldError(BaseModel):
+    field: str
+    message: str
+
+
+class RunOut(BaseModel):
+    id: str
+    owner: str
+    label: str
+    status: RunStatus
+    progress: float = Field(ge=0, le=1)
+    step: int
+    steps: int
+    sim_time: float
+    message: str
+    ranks: int
+    mode: str
+    oversubscribe: bool
+    wall_seconds: float
+    exit_code: int | None
+    created: float
+    started: float | None
+    finished: float | None
+    scene: dict[str, Any]
+    timing: dict[str, Any] | None
+    links: dict[str, Any]

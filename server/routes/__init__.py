@@ -1,0 +1,1 @@
+"""HTTP routes, kept thin: each hands its work to the lab's parts."""

@@ -1,0 +1,161 @@
+"""Runs: submit, list, look at, follow, cancel, download."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+import uuid
+from collections.abc import AsyncIterator
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, HTTPException, Path
+from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
+
+from server.auth import Caller, Instructor
+from server.errors import field_errors_response
+from server.exports import DOWNLOADS, ExportUnavailable, download_path
+from server.lab import Lab, get_lab
+from server.models import RunOut, RunRequest, RunStatus
+from server.store import Run
+from server.validation import check_request
+
+router = APIRouter(prefix="/api", tags=["runs"])
+LabDep = Annotated[Lab, Depends(get_lab)]
+RunId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="run id")]
+EVENT_POLL_SECONDS = 0.3
+
+
+def run_out(run: Run) -> RunOut:
+    base = f"/api/runs/{run.id}"
+    return RunOut(
+        **{k: getattr(run, k) for k in RunOut.model_fields if k not in ("progress", "links")},
+        progress=run.progress,
+        links={
+            "self": base,
+            "events": f"{base}/events",
+            "cancel": base,
+            "files": {name: f"{base}/files/{name}" for name in DOWNLOADS},
+        },
+    )
+
+
+def owned_run(lab: Lab, who: Caller, run_id: str) -> Run:
+    run = lab.store.get(run_id)
+    if run is None or not who.may_see(run.owner):
+        raise HTTPException(404, f"no run {run_id} of yours")
+    return run
+
+
+@router.post("/runs", status_code=202, response_model=RunOut)
+def submit(body: RunRequest, who: Caller, lab: LabDep) -> Any:
+    accepted, errors = check_request(body, lab.engine, lab.settings)
+    if accepted is None:
+        return field_errors_response(errors)
+    run = Run(
+        id=uuid.uuid4().hex,
+        owner=who.name,
+        label=body.label,
+        status=RunStatus.QUEUED,
+        ranks=body.ranks,
+        mode=accepted.mode,
+        oversubscribe=body.oversubscribe,
+        wall_seconds=accepted.wall_seconds,
+        scene=accepted.scene,
+        created=time.time(),
+        steps=accepted.plan.steps,
+    )
+    cap = lab.settings.per_student_cap
+    if not who.instructor and not lab.store.add_if_under_cap(run, cap):
+        raise HTTPException(
+            429,
+            f"{who.name} already has {cap} runs queued or running (the cap per student); "
+            "wait for one to finish or cancel one",
+        )
+    if who.instructor:
+        lab.store.add(run)
+    lab.runner.wake()
+    return JSONResponse(run_out(run).model_dump(mode="json"), status_code=202)
+
+
+@router.get("/runs")
+def list_runs(who: Caller, lab: LabDep) -> list[RunOut]:
+    """Your runs, oldest first (all runs for the instructor)."""
+    return [run_out(r) for r in lab.store.list(owner=None if who.instructor else who.name)]
+
+
+@router.get("/runs/{run_id}")
+def get_run(run_id: RunId, who: Caller, lab: LabDep) -> RunOut:
+    return run_out(owned_run(lab, who, run_id))
+
+
+@router.delete("/runs/{run_id}", status_code=202)
+def cancel_run(run_id: RunId, who: Caller, lab: LabDep) -> RunOut:
+    run = owned_run(lab, who, run_id)
+    if run.status.finished:
+        raise HTTPException(409, f"run {run_id} has already ended ({run.status.value})")
+    lab.runner.cancel(run_id, who.name)
+    return run_out(owned_run(lab, who, run_id))
+
+
+@router.get("/runs/{run_id}/events")
+async def run_events(run_id: RunId, who: Caller, lab: LabDep) -> StreamingResponse:
+    """Server-sent events: `progress` while it changes, then one `status` when the run ends."""
+    owned_run(lab, who, run_id)
+
+    async def stream() -> AsyncIterator[str]:
+        last: dict[str, Any] | None = None
+        while True:
+            run = await asyncio.to_thread(lab.store.get, run_id)
+            if run is None:
+                return
+            now = {
+                "status": run.status.value,
+                "progress": run.progress,
+                "step": run.step,
+                "steps": run.steps,
+                "sim_time": run.sim_time,
+            }
+            if now != last:
+                yield f"event: progress\ndata: {json.dumps(now)}\n\n"
+                last = now
+            if run.status.finished:
+                yield f"event: status\ndata: {run_out(run).model_dump_json()}\n\n"
+                return
+            await asyncio.sleep(EVENT_POLL_SECONDS)
+
+    return StreamingResponse(
+        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
+    )
+
+
+@router.get("/runs/{run_id}/files/{name:path}")
+def download(run_id: RunId, name: str, who: Caller, lab: LabDep) -> FileResponse:
+    run = owned_run(lab, who, run_id)
+    if name not in DOWNLOADS:
+        raise HTTPException(404, f"no download named {name!r}; there are: {', '.join(DOWNLOADS)}")
+    if not run.status.finished:
+        raise HTTPException(409, f"run {run_id} is {run.status.value}; files come when it ends")
+    try:
+        path = download_path(lab.runner.folder(run_id), name)
+    except ExportUnavailable as e:
+        raise HTTPException(404, str(e)) from e
+    filename = f"{run_id[:8]}-{name.replace('/', '-')}"
+    return FileResponse(path, media_type=DOWNLOADS[name].media_type, filename=filename)
+
+
+@router.get("/instructor/runs", tags=["instructor"])
+def all_runs(who: Instructor, lab: LabDep, owner: str | None = None) -> list[RunOut]:
+    """Every student's runs, or one student's."""
+    return [run_out(r) for r in lab.store.list(owner=owner)]
+
+
+@router.get("/instructor/queue", tags=["instructor"])
+def queue(who: Instructor, lab: LabDep) -> dict[str, Any]:
+    """What the runner is doing now."""
+    return {
+        "cores": lab.settings.cores,
+        "ranks_in_flight": lab.runner.ranks_in_flight(),
+        "queued": len(lab.store.list(status=RunStatus.QUEUED)),
+        "running": len(lab.store.list(status=RunStatus.RUNNING)),
+    }

@@ -1,0 +1,214 @@
+"""The queue and the runs in flight: oldest first, never more ranks than cores unless asked."""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import threading
+import time
+from typing import Any
+
+from server.backends import Backend, Execution, LaunchSpec
+from server.models import RunStatus
+from server.rundir import RunDir
+from server.settings import Settings
+from server.store import Run, Store
+
+log = logging.getLogger("sedlab.runner")
+PROGRESS = re.compile(r"^progress step=(\d+) steps=(\d+) t=(\S+)")
+LOST_MESSAGE = "the service stopped while this run was going; the frames it wrote are kept"
+
+
+def engine_message(stderr: str) -> str:
+    """The engine's own lines from a run's stderr (mpirun's banners left out), in order, once."""
+    lines: list[str] = []
+    for line in stderr.splitlines():
+        if line.startswith(("error:", "sedsim:")) and not line.startswith("sedsim: writing to"):
+            if line not in lines:
+                lines.append(line)
+    return "\n".join(lines)
+
+
+def read_timing(folder: RunDir) -> dict[str, Any] | None:
+    try:
+        return json.loads(folder.timing.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+class Runner:
+    def __init__(self, store: Store, backend: Backend, settings: Settings) -> None:
+        self.store = store
+        self.backend = backend
+        self.settings = settings
+        self._cond = threading.Condition()
+        self._flight: dict[str, tuple[int, Execution]] = {}
+        self._reasons: dict[str, tuple[RunStatus, str]] = {}
+        self._watchers: list[threading.Thread] = []
+        self._stopping = False
+        self._thread = threading.Thread(target=self._dispatch, name="sedlab-dispatch", daemon=True)
+
+    def folder(self, run_id: str) -> RunDir:
+        return RunDir.of(self.settings.runs_dir, run_id)
+
+    # life cycle
+    def start(self) -> None:
+        self.recover()
+        self._thread.start()
+
+    def recover(self) -> None:
+        """Runs a previous service left running are lost now; their partial output stays."""
+        for run in self.store.list(status=RunStatus.RUNNING):
+            folder = self.folder(run.id)
+            if run.pgid:
+                self.backend.reclaim(run.pgid, folder)
+            self.store.update(
+                run.id,
+                status=RunStatus.LOST,
+                finished=time.time(),
+                message=LOST_MESSAGE,
+                timing=read_timing(folder),
+            )
+
+    def shutdown(self) -> None:
+        with self._cond:
+            self._stopping = True
+            for run_id in list(self._flight):
+                self._stop(run_id, RunStatus.LOST, LOST_MESSAGE)
+            self._cond.notify_all()
+        for w in list(self._watchers):
+            w.join(timeout=self.settings.cancel_grace_seconds + 5)
+        self._thread.join(timeout=5)
+
+    def wake(self) -> None:
+        with self._cond:
+            self._cond.notify_all()
+
+    def ranks_in_flight(self) -> int:
+        with self._cond:
+            return sum(r for r, _ in self._flight.values())
+
+    # requests
+    def cancel(self, run_id: str, who: str) -> None:
+        message = f"cancelled by {who}; the frames it wrote stay downloadable"
+        if self.store.update(
+            run_id,
+            only_if=RunStatus.QUEUED,
+            status=RunStatus.CANCELLED,
+            finished=time.time(),
+            message=f"cancelled by {who} before it started",
+        ):
+            return
+        with self._cond:
+            if run_id in self._flight:
+                self._stop(run_id, RunStatus.CANCELLED, message)
+
+    # internals
+    def _stop(self, run_id: str, reason: RunStatus, message: str) -> None:
+        """Call with the lock held."""
+        if run_id in self._reasons or run_id not in self._flight:
+            return
+        self._reasons[run_id] = (reason, message)
+        self._flight[run_id][1].stop(self.settings.cancel_grace_seconds)
+
+    def _fits(self, run: Run) -> bool:
+        used = sum(r for r, _ in self._flight.values())
+        if used + run.ranks <= self.backend.slots():
+            return True
+        return run.oversubscribe and used == 0
+
+    def _dispatch(self) -> None:
+        while True:
+            with self._cond:
+                if self._stopping:
+                    return
+                queued = self.store.list(status=RunStatus.QUEUED)
+                if queued and self._fits(queued[0]):
+                    try:
+                        self._launch(queued[0])
+                    except Exception as e:  # a run that cannot start fails; the queue goes on
+                        log.exception("cannot start run %s", queued[0].id)
+                        self.store.update(
+                            queued[0].id,
+                            status=RunStatus.FAILED,
+                            finished=time.time(),
+                            message=f"the service could not start the engine: {e}",
+                        )
+                    continue
+                self._cond.wait(timeout=0.5)
+
+    def _launch(self, run: Run) -> None:
+        """Call with the lock held."""
+        folder = self.folder(run.id)
+        folder.root.mkdir(parents=True, exist_ok=True)
+        folder.scene.write_text(json.dumps(run.scene, indent=1))
+        if not self.store.update(
+            run.id, only_if=RunStatus.QUEUED, status=RunStatus.RUNNING, started=time.time()
+        ):
+            return
+        execution = self.backend.launch(LaunchSpec(run.id, run.ranks, run.oversubscribe, folder))
+        self.store.update(run.id, pgid=execution.handle)
+        self._flight[run.id] = (run.ranks, execution)
+        watcher = threading.Thread(
+            target=self._watch, args=(run, execution, folder), name=f"sedlab-run-{run.id[:8]}"
+        )
+        watcher.daemon = True
+        self._watchers = [w for w in self._watchers if w.is_alive()] + [watcher]
+        watcher.start()
+
+    def _watch(self, run: Run, execution: Execution, folder: RunDir) -> None:
+        timer = threading.Timer(run.wall_seconds, self._time_out, args=(run,))
+        timer.daemon = True
+        timer.start()
+        last_write = 0.0
+        progress: dict[str, Any] = {}
+        try:
+            for line in execution.stdout_lines():
+                m = PROGRESS.match(line)
+                if not m:
+                    continue
+                progress = {"step": int(m[1]), "steps": int(m[2]), "sim_time": float(m[3])}
+                if time.monotonic() - last_write >= self.settings.progress_interval_seconds:
+                    self.store.update(run.id, **progress)
+                    last_write = time.monotonic()
+            code = execution.wait()
+        finally:
+            timer.cancel()
+        with self._cond:
+            reason = self._reasons.pop(run.id, None)
+            self._flight.pop(run.id, None)
+            status, message = reason or self._outcome(code, folder)
+            self.store.update(
+                run.id,
+                **progress,
+                status=status,
+                finished=time.time(),
+                exit_code=code,
+                message=message,
+                timing=read_timing(folder),
+            )
+            self._cond.notify_all()
+
+    def _time_out(self, run: Run) -> None:
+        with self._cond:
+            self._stop(
+                run.id,
+                RunStatus.TIMED_OUT,
+                f"stopped at the wall-time limit of {run.wall_seconds:g} s; "
+                "the frames it wrote stay downloadable",
+            )
+
+    @staticmethod
+    def _outcome(code: int, folder: RunDir) -> tuple[RunStatus, str]:
+        try:
+            stderr = folder.stderr.read_text(errors="replace")
+        except OSError:
+            stderr = ""
+        words = engine_message(stderr)
+        if code == 0:
+            return RunStatus.SUCCEEDED, words or "done"
+        if code in (2, 3) and words:
+            return RunStatus.FAILED, words
+        tail = "\n".join(stderr.strip().splitlines()[-20:])
+        return RunStatus.FAILED, f"engine exit {code}: {words or tail}"

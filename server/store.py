@@ -1,0 +1,179 @@
+"""The job store: SQLite in WAL mode, one row per run and per student session."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from server.models import RunStatus
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    id TEXT PRIMARY KEY,
+    owner TEXT NOT NULL,
+    label TEXT NOT NULL DEFAULT '',
+    status TEXT NOT NULL,
+    ranks INTEGER NOT NULL,
+    mode TEXT NOT NULL,
+    oversubscribe INTEGER NOT NULL,
+    wall_seconds REAL NOT NULL,
+    scene TEXT NOT NULL,
+    created REAL NOT NULL,
+    started REAL,
+    finished REAL,
+    step INTEGER NOT NULL DEFAULT 0,
+    steps INTEGER NOT NULL DEFAULT 0,
+    sim_time REAL NOT NULL DEFAULT 0,
+    message TEXT NOT NULL DEFAULT '',
+    exit_code INTEGER,
+    pgid INTEGER,
+    timing TEXT
+);
+CREATE INDEX IF NOT EXISTS runs_status ON runs (status, created);
+CREATE INDEX IF NOT EXISTS runs_owner ON runs (owner, created);
+CREATE TABLE IF NOT EXISTS sessions (
+    token TEXT PRIMARY KEY,
+    student TEXT NOT NULL,
+    created REAL NOT NULL
+);
+"""
+
+
+@dataclass
+class Run:
+    id: str
+    owner: str
+    label: str
+    status: RunStatus
+    ranks: int
+    mode: str
+    oversubscribe: bool
+    wall_seconds: float
+    scene: dict[str, Any]
+    created: float
+    started: float | None = None
+    finished: float | None = None
+    step: int = 0
+    steps: int = 0
+    sim_time: float = 0.0
+    message: str = ""
+    exit_code: int | None = None
+    pgid: int | None = None
+    timing: dict[str, Any] | None = None
+
+    @property
+    def progress(self) -> float:
+        if self.status is RunStatus.SUCCEEDED:
+            return 1.0
+        return min(1.0, self.step / self.steps) if self.steps else 0.0
+
+
+COLUMNS = [f.name for f in fields(Run)]
+JSON_COLUMNS = {"scene", "timing"}
+
+
+def _to_row(name: str, value: Any) -> Any:
+    if name in JSON_COLUMNS and value is not None:
+        return json.dumps(value)
+    if isinstance(value, RunStatus):
+        return value.value
+    return value
+
+
+def _from_row(row: sqlite3.Row) -> Run:
+    values = {k: row[k] for k in COLUMNS}
+    for k in JSON_COLUMNS:
+        values[k] = json.loads(values[k]) if values[k] is not None else None
+    values["status"] = RunStatus(values["status"])
+    values["oversubscribe"] = bool(values["oversubscribe"])
+    return Run(**values)
+
+
+def _insert(db: sqlite3.Connection, run: Run) -> None:
+    db.execute(
+        f"INSERT INTO runs ({','.join(COLUMNS)}) VALUES ({','.join('?' for _ in COLUMNS)})",
+        [_to_row(k, getattr(run, k)) for k in COLUMNS],
+    )
+
+
+class Store:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with self._db() as db:
+            db.execute("PRAGMA journal_mode=WAL")
+            db.executescript(SCHEMA)
+
+    @contextmanager
+    def _db(self) -> Iterator[sqlite3.Connection]:
+        db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
+        db.row_factory = sqlite3.Row
+        db.execute("PRAGMA synchronous=NORMAL")
+        try:
+            yield db
+        finally:
+            db.close()
+
+    # runs
+    def add(self, run: Run) -> None:
+        with self._db() as db:
+            _insert(db, run)
+
+    def add_if_under_cap(self, run: Run, cap: int) -> bool:
+        """Insert the run unless its owner already has `cap` queued or running runs."""
+        with self._db() as db:
+            db.execute("BEGIN IMMEDIATE")
+            (active,) = db.execute(
+                "SELECT COUNT(*) FROM runs WHERE owner = ? AND status IN (?, ?)",
+                (run.owner, RunStatus.QUEUED.value, RunStatus.RUNNING.value),
+            ).fetchone()
+            if active >= cap:
+                db.execute("ROLLBACK")
+                return False
+            _insert(db, run)
+            db.execute("COMMIT")
+            return True
+
+    def get(self, run_id: str) -> Run | None:
+        with self._db() as db:
+            row = db.execute("SELECT * FROM runs WHERE id = ?", (run_id,)).fetchone()
+        return _from_row(row) if row else None
+
+    def list(self, owner: str | None = None, status: RunStatus | None = None) -> list[Run]:
+        query, args = "SELECT * FROM runs WHERE 1=1", []
+        if owner is not None:
+            query, args = query + " AND owner = ?", [*args, owner]
+        if status is not None:
+            query, args = query + " AND status = ?", [*args, status.value]
+        with self._db() as db:
+            rows = db.execute(query + " ORDER BY created, rowid", args).fetchall()
+        return [_from_row(r) for r in rows]
+
+    def update(self, run_id: str, only_if: RunStatus | None = None, **values: Any) -> bool:
+        """Set columns of a run; with `only_if`, only while the run is in that state."""
+        sets = ",".join(f"{k} = ?" for k in values)
+        args = [_to_row(k, v) for k, v in values.items()] + [run_id]
+        query = f"UPDATE runs SET {sets} WHERE id = ?"
+        if only_if is not None:
+            query, args = query + " AND status = ?", [*args, only_if.value]
+        with self._db() as db:
+            return db.execute(query, args).rowcount == 1
+
+    # sessions
+    def add_session(self, token: str, student: str) -> None:
+        with self._db() as db:
+            db.execute(
+                "INSERT INTO sessions (token, student, created) VALUES (?, ?, ?)",
+                (token, student, time.time()),
+            )
+
+    def session_student(self, token: str) -> str | None:
+        with self._db() as db:
+            row = db.execute("SELECT student FROM sessions WHERE token = ?", (token,)).fetchone()
+        return row["student"] if row else None
