@@ -109,7 +109,9 @@ def write_vtk_zip(folder: RunDir, dest: Path) -> None:
                 raise ExportUnavailable(f"VTK could not write frame {k}")
             zf.write(path, name)
             path.unlink()
-            entries.append(f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(name)}/>')
+            entries.append(
+                f'    <DataSet timestep="{float(t)!r}" part="0" file={quoteattr(name)}/>'
+            )
         pvd = "\n".join(
             [
                 '<?xml version="1.0"?>',
@@ -195,7 +197,9 @@ def figure_writer(name: str, fmt: str) -> Callable[[RunDir, Path], None]:
         ax.grid(alpha=0.3)
         if 1 < shown <= 5:
             ax.legend()
-        fig.text(0.5, 0.01, caption(frames, shown), ha="center", va="bottom", fontsize=8)
+        fig.text(
+            0.5, 0.01, caption(frames, shown), ha="center", va="bottom", fontsize=7.5, wrap=True
+        )
         fig.subplots_adjust(bottom=0.2)
         fig.savefig(dest, format=fmt, dpi=120)
 
