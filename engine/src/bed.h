@@ -43,4 +43,40 @@ static inline void bed_flat_contact(double z_start, double vz_start, double x[3]
     }
 }
 
+/* Contact with the rough bed: fixed grains of diameter D on a square lattice (spacing a, a
+ * whole number of them across the periodic box), resting on the floor z = 0 (centres at
+ * z = D/2). A grain that touches one while approaching it bounces off along the line of centres
+ * with restitution e (the bed grain does not move). The 3 x 3 lattice sites around the grain
+ * are all it can touch. */
+static inline void bed_rough_contact(double x[3], double v[3], double radius, double bed_d,
+                                     double spacing_x, double spacing_y, double e)
+{
+    double bed_r = 0.5 * bed_d;
+    if (x[2] - radius >= bed_d) return;
+    long cx = (long)floor(x[0] / spacing_x), cy = (long)floor(x[1] / spacing_y);
+    for (long a = cx - 1; a <= cx + 1; a++)
+        for (long b = cy - 1; b <= cy + 1; b++) {
+            double nx = ((double)a + 0.5) * spacing_x - x[0];
+            double ny = ((double)b + 0.5) * spacing_y - x[1];
+            double nz = bed_r - x[2];
+            double dist2 = nx * nx + ny * ny + nz * nz, reach = radius + bed_r;
+            if (dist2 >= reach * reach) continue;
+            double dist = sqrt(dist2);
+            nx /= dist, ny /= dist, nz /= dist; /* from the grain to the bed grain */
+            double vn = v[0] * nx + v[1] * ny + v[2] * nz;
+            if (vn <= 0.0) continue; /* already moving away */
+            v[0] -= (1.0 + e) * vn * nx;
+            v[1] -= (1.0 + e) * vn * ny;
+            v[2] -= (1.0 + e) * vn * nz;
+        }
+}
+
+/* The lid at z = Lz: a grain reaching it is mirrored back with restitution e. */
+static inline void top_wall_contact(double x[3], double v[3], double radius, double top, double e)
+{
+    if (x[2] + radius <= top || v[2] <= 0.0) return;
+    x[2] = 2.0 * (top - radius) - x[2];
+    v[2] = -e * v[2];
+}
+
 #endif

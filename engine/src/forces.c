@@ -14,10 +14,10 @@ void physics_init(Physics *ph, const Scene *s)
     if (!ph->need_fluid) ph->fluid.profile = PROFILE_STILL;
 }
 
-void forces_grain_constants(const Scene *s, Grains *g)
+void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi)
 {
     const double rho_f = s->fluid_density, mu = s->viscosity;
-    for (size_t i = 0; i < g->n; i++) {
+    for (size_t i = lo; i < hi; i++) {
         double d = g->diameter[i];
         double volume = M_PI / 6.0 * d * d * d;
         double area = M_PI / 4.0 * d * d;

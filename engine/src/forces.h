@@ -39,8 +39,8 @@ typedef struct Accel {
 } Accel;
 
 void physics_init(Physics *ph, const Scene *s);
-/* Derives each grain's force constants from its diameter and density. */
-void forces_grain_constants(const Scene *s, Grains *g);
+/* Derives the force constants of grains lo..hi-1 from their diameter and density. */
+void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi);
 /* Drag force per relative speed, k = F/|u| (N s/m), for a grain of diameter d at speed |u|. */
 double drag_factor(const Scene *s, double d, double rel_speed);
 

@@ -5,35 +5,55 @@
 
 #include "errors.h"
 
-static void *alloc_field(size_t n, size_t size)
+/* Every per-grain array with its element size, so that one loop serves alloc, grow and copy. */
+#define GRAIN_FIELDS(g)                                                                          \
+    {(void **)&(g)->id, sizeof *(g)->id}, {(void **)&(g)->x, sizeof(double)},                   \
+        {(void **)&(g)->y, sizeof(double)}, {(void **)&(g)->z, sizeof(double)},                 \
+        {(void **)&(g)->vx, sizeof(double)}, {(void **)&(g)->vy, sizeof(double)},               \
+        {(void **)&(g)->vz, sizeof(double)}, {(void **)&(g)->image_x, sizeof(int32_t)},         \
+        {(void **)&(g)->image_y, sizeof(int32_t)}, {(void **)&(g)->diameter, sizeof(double)},   \
+        {(void **)&(g)->density, sizeof(double)}, {(void **)&(g)->radius, sizeof(double)},      \
+        {(void **)&(g)->mass, sizeof(double)}, {(void **)&(g)->stokes_rate, sizeof(double)},    \
+        {(void **)&(g)->quad_rate, sizeof(double)}, {(void **)&(g)->re_per_speed, sizeof(double)}, \
+        {(void **)&(g)->lift_factor, sizeof(double)}, {(void **)&(g)->body_az, sizeof(double)}
+
+typedef struct Field {
+    void **ptr;
+    size_t size;
+} Field;
+
+void grains_reserve(Grains *g, size_t capacity)
 {
-    void *p = calloc(n ? n : 1, size);
-    if (!p) die(EXIT_INTERNAL, "out of memory for %zu grains", n);
-    return p;
+    if (capacity <= g->capacity) return;
+    Field fields[] = {GRAIN_FIELDS(g)};
+    for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
+        void *p = realloc(*fields[k].ptr, capacity * fields[k].size);
+        if (!p) die(EXIT_INTERNAL, "out of memory for %zu grains", capacity);
+        memset((char *)p + g->capacity * fields[k].size, 0, (capacity - g->capacity) * fields[k].size);
+        *fields[k].ptr = p;
+    }
+    g->capacity = capacity;
 }
 
 void grains_alloc(Grains *g, size_t n)
 {
     memset(g, 0, sizeof *g);
-    g->n = n;
-    g->id = alloc_field(n, sizeof *g->id);
-    g->image_x = alloc_field(n, sizeof *g->image_x);
-    g->image_y = alloc_field(n, sizeof *g->image_y);
-    double **fields[] = {&g->x, &g->y, &g->z, &g->vx, &g->vy, &g->vz, &g->diameter, &g->density,
-                         &g->radius, &g->mass, &g->stokes_rate, &g->quad_rate, &g->re_per_speed,
-                         &g->lift_factor, &g->body_az};
-    for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++)
-        *fields[k] = alloc_field(n, sizeof(double));
+    grains_reserve(g, n ? n : 1);
+    g->n = g->n_own = n;
+}
+
+void grains_copy(Grains *g, size_t to, size_t from)
+{
+    Field fields[] = {GRAIN_FIELDS(g)};
+    for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
+        char *base = *fields[k].ptr;
+        memcpy(base + to * fields[k].size, base + from * fields[k].size, fields[k].size);
+    }
 }
 
 void grains_free(Grains *g)
 {
-    free(g->id);
-    free(g->image_x);
-    free(g->image_y);
-    double *fields[] = {g->x, g->y, g->z, g->vx, g->vy, g->vz, g->diameter, g->density,
-                        g->radius, g->mass, g->stokes_rate, g->quad_rate, g->re_per_speed,
-                        g->lift_factor, g->body_az};
-    for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) free(fields[k]);
+    Field fields[] = {GRAIN_FIELDS(g)};
+    for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) free(*fields[k].ptr);
     memset(g, 0, sizeof *g);
 }

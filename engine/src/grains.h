@@ -10,7 +10,9 @@
 #include <stdint.h>
 
 typedef struct Grains {
-    size_t n;
+    size_t n;                 /* grains held: this rank's own, then its halo copies */
+    size_t n_own;             /* the first n_own are advanced here (domain mode); else n */
+    size_t capacity;
     int64_t *id;
     double *x, *y, *z;        /* m, centre position */
     double *vx, *vy, *vz;     /* m/s */
@@ -28,6 +30,10 @@ typedef struct Grains {
 } Grains;
 
 void grains_alloc(Grains *g, size_t n);
+/* Makes room for at least `capacity` grains, keeping the first g->n. */
+void grains_reserve(Grains *g, size_t capacity);
+/* Copies grain `from` over grain `to` (every field). */
+void grains_copy(Grains *g, size_t to, size_t from);
 void grains_free(Grains *g);
 
 /* Unwrapped position component of grain i (continuous across periodic boundaries). */

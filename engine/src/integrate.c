@@ -15,6 +15,7 @@
 #include <math.h>
 
 #include "bed.h"
+#include "scene_init.h"
 
 void stepper_init(Stepper *st, const Scene *s)
 {
@@ -28,6 +29,10 @@ void stepper_init(Stepper *st, const Scene *s)
     st->length_x = s->domain_size[0];
     st->length_y = s->domain_size[1];
     st->max_speed = s->max_speed;
+    st->top = s->top == TOP_WALL ? s->domain_size[2] : INFINITY;
+    st->bed_grain_diameter = bed_grain_size(s);
+    st->bed_spacing_x = s->domain_size[0] / fmax(1.0, nearbyint(s->domain_size[0] / st->bed_grain_diameter));
+    st->bed_spacing_y = s->domain_size[1] / fmax(1.0, nearbyint(s->domain_size[1] / st->bed_grain_diameter));
     st->counters = (ForceCounters){0, 0, 0};
 }
 
@@ -151,18 +156,23 @@ static inline void wrap(double *x, int32_t *image, double length)
     }
 }
 
-long advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
+AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
     long first_bad = -1;
+    double fastest2 = 0.0;
     const double max_speed2 = st->max_speed * st->max_speed;
     for (size_t i = lo; i < hi; i++) {
         double x[3] = {g->x[i], g->y[i], g->z[i]};
         double v[3] = {g->vx[i], g->vy[i], g->vz[i]};
         const double z_start = x[2], vz_start = v[2];
         step_grain(st, g, i, x, v);
-        if (st->bed_kind == BED_FLAT)
+        if (st->bed_kind != BED_NONE) /* the rough bed's grains rest on a flat floor */
             bed_flat_contact(z_start, vz_start, x, v, st->dt, g->radius[i], st->bed_restitution,
                              st->bed_tangential_restitution);
+        if (st->bed_kind == BED_ROUGH)
+            bed_rough_contact(x, v, g->radius[i], st->bed_grain_diameter, st->bed_spacing_x,
+                              st->bed_spacing_y, st->bed_restitution);
+        top_wall_contact(x, v, g->radius[i], st->top, st->bed_restitution);
         wrap(&x[0], &g->image_x[i], st->length_x);
         wrap(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];
@@ -171,6 +181,7 @@ long advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
         /* NaN fails every comparison, so `!(speed2 <= max)` also catches non-finite states. */
         if (first_bad < 0 && !(speed2 <= max_speed2 && isfinite(x[0] + x[1] + x[2])))
             first_bad = (long)i;
+        if (speed2 > fastest2) fastest2 = speed2;
     }
     uint64_t evals = (uint64_t)(hi - lo) * (uint64_t)integrator_stages(st->integrator);
     st->counters.force_evaluations += evals;
@@ -179,5 +190,5 @@ long advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
         st->counters.lift_evaluations += evals;
         st->counters.fluid_evaluations += 2 * evals;
     }
-    return first_bad;
+    return (AdvanceResult){first_bad, sqrt(fastest2)};
 }

@@ -18,6 +18,8 @@ typedef struct Stepper {
     int bed_kind;            /* enum BedKind */
     double bed_restitution, bed_tangential_restitution;
     double length_x, length_y; /* periodic box, m */
+    double top;              /* m: height of the lid, or INFINITY when open */
+    double bed_grain_diameter, bed_spacing_x, bed_spacing_y; /* rough bed, m */
     double max_speed;        /* m/s */
     ForceCounters counters;
 } Stepper;
@@ -27,8 +29,13 @@ void stepper_init(Stepper *st, const Scene *s);
 /* Force evaluations one step of the integrator costs per grain. */
 int integrator_stages(int integrator);
 
-/* Advances grains lo..hi-1 by one time step. Returns the index of the first grain whose new
- * state is not finite or is faster than max_speed (a numerical blow-up), or -1. */
-long advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi);
+typedef struct AdvanceResult {
+    long first_bad;          /* first grain whose new state is not finite or faster than
+                                max_speed (a numerical blow-up), or -1 */
+    double max_speed;        /* m/s, fastest grain after the step */
+} AdvanceResult;
+
+/* Advances grains lo..hi-1 by one time step: integrator, bed and lid contacts, periodic wrap. */
+AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi);
 
 #endif

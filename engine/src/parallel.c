@@ -4,13 +4,23 @@
 #include <mpi.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "errors.h"
 
 static int rank_, size_;
 static double *pack_send, *pack_recv;
 static int *recv_counts, *recv_displs;
+
+typedef struct Buffer {
+    double *data;
+    size_t count, capacity; /* in doubles */
+} Buffer;
+
+static Buffer to_left, to_right, received;
+static void buffer_push(Buffer *b, const double *values, size_t n);
 
 void par_init(int *argc, char ***argv)
 {
@@ -21,6 +31,9 @@ void par_init(int *argc, char ***argv)
 
 void par_finalize(void)
 {
+    free(to_left.data);
+    free(to_right.data);
+    free(received.data);
     free(pack_send);
     free(pack_recv);
     free(recv_counts);
@@ -79,12 +92,165 @@ void par_barrier(void)
     if (size_ > 1) MPI_Barrier(MPI_COMM_WORLD);
 }
 
-long par_min_long(long v)
+void par_max_doubles(double *v, int n)
 {
-    if (size_ == 1) return v;
-    long out;
-    MPI_Allreduce(&v, &out, 1, MPI_LONG, MPI_MIN, MPI_COMM_WORLD);
-    return out;
+    if (size_ > 1) MPI_Allreduce(MPI_IN_PLACE, v, n, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);
+}
+
+/* ---- domain mode ---- */
+
+static void buffer_push(Buffer *b, const double *values, size_t n)
+{
+    if (b->count + n > b->capacity) {
+        b->capacity = 2 * (b->count + n) + 1024;
+        b->data = realloc(b->data, b->capacity * sizeof(double));
+        if (!b->data) die(EXIT_INTERNAL, "out of memory for the exchange buffers");
+    }
+    memcpy(b->data + b->count, values, n * sizeof(double));
+    b->count += n;
+}
+
+
+
+
+/* Sends to_left to the left neighbour and to_right to the right one; fills `received` with what
+ * came from the left, then what came from the right. Counts go first. */
+static void shift_exchange(void)
+{
+    int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
+    int n_left = (int)to_left.count, n_right = (int)to_right.count, from_left, from_right;
+    MPI_Sendrecv(&n_right, 1, MPI_INT, right, 10, &from_left, 1, MPI_INT, left, 10, MPI_COMM_WORLD,
+                 MPI_STATUS_IGNORE);
+    MPI_Sendrecv(&n_left, 1, MPI_INT, left, 11, &from_right, 1, MPI_INT, right, 11, MPI_COMM_WORLD,
+                 MPI_STATUS_IGNORE);
+    received.count = 0;
+    size_t need = (size_t)from_left + (size_t)from_right;
+    if (need > received.capacity) {
+        received.capacity = need + 1024;
+        received.data = realloc(received.data, received.capacity * sizeof(double));
+        if (!received.data) die(EXIT_INTERNAL, "out of memory for the exchange buffers");
+    }
+    MPI_Sendrecv(to_right.data, n_right, MPI_DOUBLE, right, 12, received.data, from_left,
+                 MPI_DOUBLE, left, 12, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    MPI_Sendrecv(to_left.data, n_left, MPI_DOUBLE, left, 13, received.data + from_left,
+                 from_right, MPI_DOUBLE, right, 13, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    received.count = need;
+    to_left.count = to_right.count = 0;
+}
+
+enum { MIGRANT = 11, HALO = 9 };
+
+static void pack_migrant(const Grains *g, size_t i, double p[MIGRANT])
+{
+    p[0] = (double)g->id[i], p[1] = g->x[i], p[2] = g->y[i], p[3] = g->z[i];
+    p[4] = g->vx[i], p[5] = g->vy[i], p[6] = g->vz[i];
+    p[7] = g->image_x[i], p[8] = g->image_y[i], p[9] = g->diameter[i], p[10] = g->density[i];
+}
+
+static void unpack_migrant(Grains *g, size_t i, const double p[MIGRANT])
+{
+    g->id[i] = (int64_t)p[0], g->x[i] = p[1], g->y[i] = p[2], g->z[i] = p[3];
+    g->vx[i] = p[4], g->vy[i] = p[5], g->vz[i] = p[6];
+    g->image_x[i] = (int32_t)p[7], g->image_y[i] = (int32_t)p[8];
+    g->diameter[i] = p[9], g->density[i] = p[10];
+}
+
+size_t par_migrate(Grains *g, const Slab *slab)
+{
+    g->n = g->n_own; /* halo copies are stale now */
+    if (size_ == 1) return g->n_own;
+    double width = slab->length_x / size_;
+    int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
+    for (size_t i = 0; i < g->n_own;) {
+        double x = g->x[i];
+        if (x >= slab->lo && x < slab->hi) {
+            i++;
+            continue;
+        }
+        int owner = (int)floor(x / width);
+        owner = owner < 0 ? 0 : owner >= size_ ? size_ - 1 : owner;
+        double p[MIGRANT];
+        pack_migrant(g, i, p);
+        if (owner == right) buffer_push(&to_right, p, MIGRANT);
+        else if (owner == left) buffer_push(&to_left, p, MIGRANT);
+        else die(EXIT_INTERNAL, "grain %lld jumped more than one slab in a step (x = %g m)",
+                 (long long)g->id[i], x);
+        grains_copy(g, i, --g->n_own); /* fill the hole with the last own grain */
+    }
+    shift_exchange();
+    size_t first_new = g->n_own, arrivals = received.count / MIGRANT;
+    grains_reserve(g, g->n_own + arrivals);
+    for (size_t k = 0; k < arrivals; k++) unpack_migrant(g, g->n_own++, received.data + MIGRANT * k);
+    g->n = g->n_own;
+    return first_new;
+}
+
+void par_exchange_halo(Grains *g, const Slab *slab)
+{
+    g->n = g->n_own;
+    if (size_ == 1) return;
+    for (size_t i = 0; i < g->n_own; i++) {
+        double p[HALO] = {(double)g->id[i], g->x[i], g->y[i], g->z[i], g->vx[i], g->vy[i],
+                          g->vz[i], g->radius[i], g->mass[i]};
+        double x = g->x[i];
+        if (x < slab->lo + slab->halo) { /* to the left; rank 0's left is across the boundary */
+            p[1] = x + (rank_ == 0 ? slab->length_x : 0.0);
+            buffer_push(&to_left, p, HALO);
+        }
+        if (x >= slab->hi - slab->halo) {
+            p[1] = x - (rank_ == size_ - 1 ? slab->length_x : 0.0);
+            buffer_push(&to_right, p, HALO);
+        }
+    }
+    shift_exchange();
+    size_t copies = received.count / HALO;
+    grains_reserve(g, g->n_own + copies);
+    for (size_t k = 0; k < copies; k++) {
+        const double *p = received.data + HALO * k;
+        size_t i = g->n++;
+        g->id[i] = (int64_t)p[0], g->x[i] = p[1], g->y[i] = p[2], g->z[i] = p[3];
+        g->vx[i] = p[4], g->vy[i] = p[5], g->vz[i] = p[6], g->radius[i] = p[7], g->mass[i] = p[8];
+    }
+}
+
+void par_gather_grains(const Grains *g, Grains *all)
+{
+    Buffer mine = {0};
+    for (size_t i = 0; i < g->n_own; i++) {
+        double p[MIGRANT];
+        pack_migrant(g, i, p);
+        buffer_push(&mine, p, MIGRANT);
+    }
+    int count = (int)mine.count, *counts = NULL, *displs = NULL;
+    double *data = NULL;
+    if (rank_ == 0) {
+        counts = malloc(sizeof(int) * (size_t)size_);
+        displs = malloc(sizeof(int) * (size_t)size_);
+    }
+    MPI_Gather(&count, 1, MPI_INT, counts, 1, MPI_INT, 0, MPI_COMM_WORLD);
+    size_t total = 0;
+    if (rank_ == 0) {
+        for (int r = 0; r < size_; r++) displs[r] = (int)total, total += (size_t)counts[r];
+        data = malloc((total ? total : 1) * sizeof(double));
+    }
+    MPI_Gatherv(mine.data, count, MPI_DOUBLE, data, counts, displs, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    free(mine.data);
+    if (rank_ == 0) {
+        size_t n = total / MIGRANT;
+        if (n != all->n)
+            die(EXIT_INTERNAL, "grain count changed: %zu grains on the ranks, %zu in the scene", n,
+                all->n);
+        for (size_t i = 0; i < all->n; i++) all->id[i] = -1;
+        for (size_t k = 0; k < n; k++) {
+            int64_t id = (int64_t)data[MIGRANT * k];
+            if (id < 0 || (size_t)id >= all->n || all->id[id] != -1)
+                die(EXIT_INTERNAL, "grain id %lld lost or duplicated between ranks", (long long)id);
+            unpack_migrant(all, (size_t)id, data + MIGRANT * k);
+        }
+        free(counts);
+        free(displs);
+        free(data);
+    }
 }
 
 int par_bcast_int(int v)

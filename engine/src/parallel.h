@@ -18,11 +18,29 @@ void par_share(size_t n, int rank, size_t *lo, size_t *hi);
 /* Replicated mode: every rank advanced its share; afterwards every rank holds all grains. */
 void par_allgather_state(Grains *g);
 
+/* Domain mode: rank r owns the slab [r Lx / P, (r + 1) Lx / P) of the box in x. */
+typedef struct Slab {
+    double lo, hi;     /* m */
+    double length_x;   /* m, the box */
+    double halo;       /* m: grains this close to a slab face are copied to the neighbour */
+} Slab;
+
+/* Sends own grains that left the slab to the neighbour that owns them. Returns the index of the
+ * first arrival (arrivals are g->n_own - that index; their force constants are to be derived).
+ * Halo copies are dropped. */
+size_t par_migrate(Grains *g, const Slab *slab);
+/* Appends copies of the neighbours' grains within `halo` of this slab (x shifted across the
+ * periodic boundary) after the own grains. */
+void par_exchange_halo(Grains *g, const Slab *slab);
+/* Gathers every rank's own grains to rank 0 into `all` (indexed by id; rank 0 only) and checks
+ * that each id arrives exactly once. */
+void par_gather_grains(const Grains *g, Grains *all);
+
 /* Waits until every rank is here (its time is the load-imbalance wait). */
 void par_barrier(void);
 
-/* The smallest value of v over all ranks. */
-long par_min_long(long v);
+/* The largest value of each of the n doubles over all ranks, in place. */
+void par_max_doubles(double *v, int n);
 /* Rank 0's value of v, on every rank. */
 int par_bcast_int(int v);
 /* Gathers n doubles from every rank to rank 0 (all: n * size values, rank-major; NULL elsewhere). */

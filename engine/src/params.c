@@ -11,7 +11,12 @@
 
 static const char *const profile_choices[] = {"still", "uniform", "linear", "log", "power", NULL};
 static const char *const drag_choices[] = {"none", "constant", "stokes", "schiller-naumann", NULL};
-static const char *const bed_choices[] = {"none", "flat", NULL};
+static const char *const bed_choices[] = {"none", "flat", "rough", NULL};
+static const char *const top_choices[] = {"wall", "open", NULL};
+static const char *const placement_choices[] = {"point", "random", "lattice", "list", NULL};
+static const char *const collision_choices[] = {"none", "hard-sphere", "soft", NULL};
+static const char *const search_choices[] = {"cells", "all-pairs", NULL};
+static const char *const distribution_choices[] = {"fixed", "uniform", "normal", "lognormal", NULL};
 static const char *const integrator_choices[] = {"euler", "nsv", "verlet", "rk4", "exponential",
                                                  NULL};
 static const char *const mode_choices[] = {"replicated", "domain", NULL};
@@ -21,16 +26,18 @@ static const char *const mode_choices[] = {"replicated", "domain", NULL};
 #define INT(key, def, lo, hi, field, help) {key, P_INTEGER, "", def, lo, hi, NULL, AT(field), help}
 #define BOOL(key, def, field, help) {key, P_BOOL, "", def, 0, 1, NULL, AT(field), help}
 #define CHOICE(key, def, list, field, help) {key, P_CHOICE, "", def, 0, 0, list, AT(field), help}
+#define DIST(key, unit, def, lo, hi, field, help) {key, P_DIST, unit, def, lo, hi, NULL, AT(field), help}
 #define VEC3(key, unit, def, lo, hi, field, help) {key, P_VEC3, unit, def, lo, hi, NULL, AT(field), help}
 
 /* The default scene: one 0.5 mm quartz grain saltating over a flat bed in a log-law flow of
  * water at 20 C (u* = 0.03 m/s, a Shields parameter of about 0.11: above the threshold). */
 const ParamSpec param_table[] = {
     INT("particles.count", "1", 1, 2e7, count, "number of grains"),
-    NUM("particles.diameter", "m", "5e-4", 1e-6, 0.1, diameter,
-        "grain diameter d (sand: 6.25e-5 to 2e-3 m)"),
-    NUM("particles.density", "kg/m^3", "2650", 1, 25000, density,
-        "grain density rho_s (quartz: 2650 kg/m^3)"),
+    DIST("particles.diameter", "m", "5e-4", 1e-6, 0.1, diameter_dist,
+         "grain diameter d (sand: 6.25e-5 to 2e-3 m), or a distribution "
+         "{\"distribution\": \"uniform|normal|lognormal\", \"mean\", \"std\", \"min\", \"max\"}"),
+    DIST("particles.density", "kg/m^3", "2650", 1, 25000, density_dist,
+         "grain density rho_s (quartz: 2650 kg/m^3), or a distribution as for the diameter"),
 
     NUM("fluid.density", "kg/m^3", "998.2", 0, 20000, fluid_density,
         "fluid density rho_f (water at 20 C: 998.2 kg/m^3; 0 for vacuum)"),
@@ -74,13 +81,43 @@ const ParamSpec param_table[] = {
     NUM("bed.tangential_restitution", "", "1", 0, 1, bed_tangential_restitution,
         "fraction of the along-bed velocity a grain keeps at an impact (1: smooth bed)"),
 
+    NUM("bed.grain_diameter", "m", "0", 0, 0.1, bed_grain_diameter,
+        "diameter of the fixed grains of a rough bed (0: the mean grain diameter)"),
+
+    CHOICE("collisions.model", "\"hard-sphere\"", collision_choices, collision_model,
+           "grain-grain collisions: none, hard-sphere (an impulse along the line of centres for "
+           "touching, approaching pairs), soft (linear spring-dashpot contact)"),
+    NUM("collisions.restitution", "", "0.9", 0, 1, collision_restitution,
+        "coefficient of restitution e of grain-grain collisions (1: elastic)"),
+    CHOICE("collisions.search", "\"cells\"", search_choices, collision_search,
+           "how touching pairs are found: cells (linked cells, O(N)) or all-pairs (O(N^2))"),
+    NUM("collisions.stiffness", "N/m", "1e4", 1e-3, 1e12, contact_stiffness,
+        "spring stiffness k of soft contacts; the dashpot is set from the restitution"),
+
     VEC3("domain.size", "m", "[1, 0.1, 0.1]", 1e-6, 1e6, domain_size,
          "box [Lx, Ly, Lz] above the bed; periodic in x and y"),
+    CHOICE("domain.top", "\"wall\"", top_choices, top,
+           "the lid at z = Lz: wall (grains bounce off it with bed.restitution) or open"),
 
     VEC3("initial.position", "m", "[0, 0.05, 0.0005]", -1e6, 1e6, initial_position,
          "position [x, y, z] of the grain's centre at t = 0 (z is the height above the bed)"),
     VEC3("initial.velocity", "m/s", "[0.2, 0, 0.15]", -100, 100, initial_velocity,
          "velocity [vx, vy, vz] of the grain at t = 0"),
+
+    CHOICE("initial.placement", "\"point\"", placement_choices, placement,
+           "where grains start: point (one grain at initial.position), random (no overlaps, "
+           "seeded), lattice (a cubic lattice from the region's bottom up), list (initial.grains)"),
+    VEC3("initial.region_min", "m", "[0, 0, 0]", -1e6, 1e6, region_min,
+         "lower corner of the region random and lattice fill (clipped to the domain)"),
+    VEC3("initial.region_max", "m", "[1e6, 1e6, 1e6]", -1e6, 1e6, region_max,
+         "upper corner of that region (clipped to the domain)"),
+    INT("initial.seed", "1", 0, 2147483647, seed,
+        "seed of the random placement and distributions (same seed, same grains, any ranks)"),
+    NUM("initial.velocity_spread", "m/s", "0", 0, 100, velocity_spread,
+        "random and lattice: standard deviation of a random velocity added per component"),
+    {"initial.grains", P_GRAINS, "m, m/s, m, kg/m^3", "[]", 0, 0, NULL, 0,
+     "placement=list: [{\"position\": [x,y,z], \"velocity\": [vx,vy,vz], \"diameter\": d, "
+     "\"density\": rho}, ...]; diameter and density are optional"},
 
     NUM("time.dt", "s", "1e-5", 1e-9, 10, dt, "time step"),
     NUM("time.duration", "s", "1", 0, 1e6, duration, "simulated time"),
@@ -100,9 +137,10 @@ const ParamSpec param_table[] = {
     NUM("output.progress", "", "100", 0, 10000, progress_lines,
         "number of progress lines printed over the run"),
 
-    CHOICE("parallel.mode", "\"replicated\"", mode_choices, parallel_mode,
+    CHOICE("parallel.mode", "\"domain\"", mode_choices, parallel_mode,
            "how ranks share the work under mpirun: replicated (every rank holds all grains, "
-           "advances its share, all-gather each step)"),
+           "advances its share, all-gather each step) or domain (each rank owns a slab of the "
+           "box in x; halo exchange and migration)"),
 };
 const int param_count = (int)(sizeof param_table / sizeof param_table[0]);
 
@@ -175,6 +213,8 @@ static void range_text(const ParamSpec *s, char *buf, size_t n)
                                      s->choices[i]);
     } else if (s->type == P_BOOL) {
         snprintf(buf, n, "true | false");
+    } else if (s->type == P_GRAINS) {
+        snprintf(buf, n, "a list of {position, velocity[, diameter, density]}");
     } else {
         snprintf(buf, n, "%g to %g%s%s", s->min, s->max, s->unit[0] ? " " : "", s->unit);
     }
@@ -188,8 +228,111 @@ static const char *type_name(ParamType t)
     case P_BOOL: return "true or false";
     case P_CHOICE: return "one of the names";
     case P_VEC3: return "a list of 3 numbers";
+    case P_DIST: return "a number or a distribution object";
+    case P_GRAINS: return "a list of grain objects";
     }
     return "?";
+}
+
+/* Reads a number within a parameter's limits; adds a message and returns -1 when it is not. */
+static int limited_number(const ParamSpec *s, const char *what, const cJSON *v, double lo,
+                          double *out, Diag *d)
+{
+    char got[80];
+    describe_value(v, got, sizeof got);
+    if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble) || v->valuedouble < lo ||
+        v->valuedouble > s->max) {
+        diag_add(d, s->key, "%s %s is not a number in %g to %g %s", what, v ? got : "(missing)",
+                 lo, s->max, s->unit);
+        return -1;
+    }
+    *out = v->valuedouble;
+    return 0;
+}
+
+static void store_distribution(const ParamSpec *s, const cJSON *v, Distribution *out, Diag *d)
+{
+    memset(out, 0, sizeof *out);
+    if (cJSON_IsNumber(v)) {
+        if (limited_number(s, "value", v, s->min, &out->value, d) == 0)
+            out->mean = out->min = out->max = out->value;
+        return;
+    }
+    const cJSON *kind = cJSON_GetObjectItemCaseSensitive(v, "distribution");
+    if (!cJSON_IsObject(v) || !cJSON_IsString(kind)) {
+        diag_add(d, s->key, "expected a number (%s) or {\"distribution\": \"uniform|normal|"
+                 "lognormal\", ...}", s->unit);
+        return;
+    }
+    for (const cJSON *c = v->child; c; c = c->next)
+        if (strcmp(c->string, "distribution") && strcmp(c->string, "mean") &&
+            strcmp(c->string, "std") && strcmp(c->string, "min") && strcmp(c->string, "max"))
+            diag_add(d, s->key, "unknown field '%s' in the distribution; allowed distribution, "
+                     "mean, std, min, max", c->string);
+    out->kind = -1;
+    for (int i = 1; distribution_choices[i]; i++)
+        if (!strcmp(kind->valuestring, distribution_choices[i])) out->kind = i;
+    if (out->kind < 0) {
+        diag_add(d, s->key, "distribution \"%s\" is not allowed; allowed uniform | normal | "
+                 "lognormal", kind->valuestring);
+        return;
+    }
+    int bad = limited_number(s, "min", cJSON_GetObjectItemCaseSensitive(v, "min"), s->min,
+                             &out->min, d);
+    bad |= limited_number(s, "max", cJSON_GetObjectItemCaseSensitive(v, "max"), s->min,
+                          &out->max, d);
+    if (out->kind == DIST_UNIFORM) {
+        out->mean = 0.5 * (out->min + out->max);
+    } else {
+        bad |= limited_number(s, "mean", cJSON_GetObjectItemCaseSensitive(v, "mean"), s->min,
+                              &out->mean, d);
+        bad |= limited_number(s, "std", cJSON_GetObjectItemCaseSensitive(v, "std"), 0, &out->std,
+                              d);
+    }
+    if (!bad && !(out->min <= out->mean && out->mean <= out->max && out->min < out->max))
+        diag_add(d, s->key, "needs min < max and min <= mean <= max (got min %g, mean %g, max %g "
+                 "%s)", out->min, out->mean, out->max, s->unit);
+}
+
+static void store_grain_list(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *d)
+{
+    if (!cJSON_IsArray(v)) {
+        diag_add(d, s->key, "expected %s", type_name(P_GRAINS));
+        return;
+    }
+    int n = cJSON_GetArraySize(v);
+    free(scene->listed);
+    scene->listed = n ? calloc((size_t)n, sizeof *scene->listed) : NULL;
+    scene->n_listed = n;
+    int k = 0;
+    for (const cJSON *g = v->child; g; g = g->next, k++) {
+        ListedGrain *lg = &scene->listed[k];
+        const cJSON *pos = cJSON_GetObjectItemCaseSensitive(g, "position");
+        const cJSON *vel = cJSON_GetObjectItemCaseSensitive(g, "velocity");
+        for (int c = 0; c < 3; c++) {
+            const cJSON *p = cJSON_GetArrayItem(pos, c), *u = cJSON_GetArrayItem(vel, c);
+            if (!cJSON_IsArray(pos) || cJSON_GetArraySize(pos) != 3 || !cJSON_IsNumber(p) ||
+                fabs(p->valuedouble) > 1e6) {
+                diag_add(d, s->key, "grain %d: position must be 3 numbers in -1e6 to 1e6 m", k);
+                break;
+            }
+            lg->position[c] = p->valuedouble;
+            if (vel && (!cJSON_IsArray(vel) || cJSON_GetArraySize(vel) != 3 || !cJSON_IsNumber(u) ||
+                        fabs(u->valuedouble) > 100)) {
+                diag_add(d, s->key, "grain %d: velocity must be 3 numbers in -100 to 100 m/s", k);
+                break;
+            }
+            lg->velocity[c] = vel ? u->valuedouble : 0.0;
+        }
+        const cJSON *dia = cJSON_GetObjectItemCaseSensitive(g, "diameter");
+        const cJSON *den = cJSON_GetObjectItemCaseSensitive(g, "density");
+        if (dia && (!cJSON_IsNumber(dia) || dia->valuedouble < 1e-6 || dia->valuedouble > 0.1))
+            diag_add(d, s->key, "grain %d: diameter must be a number in 1e-06 to 0.1 m", k);
+        else if (dia) lg->diameter = dia->valuedouble;
+        if (den && (!cJSON_IsNumber(den) || den->valuedouble < 1 || den->valuedouble > 25000))
+            diag_add(d, s->key, "grain %d: density must be a number in 1 to 25000 kg/m^3", k);
+        else if (den) lg->density = den->valuedouble;
+    }
 }
 
 /* Converts one JSON value into the scene field; adds a message naming key, value, allowed
@@ -240,6 +383,8 @@ static void store_value(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *
                 }
         diag_add(d, s->key, "value %s is not allowed; allowed %s", got, allowed);
         return;
+    case P_DIST: store_distribution(s, v, (Distribution *)field, d); return;
+    case P_GRAINS: store_grain_list(s, v, scene, d); return;
     case P_VEC3: {
         if (!cJSON_IsArray(v) || cJSON_GetArraySize(v) != 3) {
             diag_add(d, s->key, "expected a list of 3 numbers (%s), got %s", unit, got);
@@ -369,7 +514,7 @@ static void nest(cJSON *root, const char *key, cJSON *v)
     cJSON_AddItemToObject(at, part, v);
 }
 
-int scene_check(const Scene *s, Diag *d); /* scene.c: checks that involve several keys */
+#include "scene_init.h"
 
 int scene_load(Scene *scene, cJSON **resolved, const char *const *preset, const char *scene_path,
                int n_overrides, char *const *overrides, Diag *d)
@@ -385,6 +530,8 @@ int scene_load(Scene *scene, cJSON **resolved, const char *const *preset, const 
 
     memset(scene, 0, sizeof *scene);
     for (int i = 0; i < param_count; i++) store_value(&param_table[i], values[i], scene, d);
+    scene->diameter = scene->diameter_dist.mean;
+    scene->density = scene->density_dist.mean;
     if (d->count == 0) scene_check(scene, d);
 
     *resolved = cJSON_CreateObject();
@@ -425,6 +572,43 @@ static cJSON *schema_of(const ParamSpec *s)
         cJSON_AddStringToObject(p, "type", "string");
         cJSON *e = cJSON_AddArrayToObject(p, "enum");
         for (int i = 0; s->choices[i]; i++) cJSON_AddItemToArray(e, cJSON_CreateString(s->choices[i]));
+        break;
+    }
+    case P_DIST: {
+        cJSON *any = cJSON_AddArrayToObject(p, "oneOf");
+        cJSON *num = cJSON_CreateObject();
+        cJSON_AddStringToObject(num, "type", "number");
+        cJSON_AddNumberToObject(num, "minimum", s->min);
+        cJSON_AddNumberToObject(num, "maximum", s->max);
+        cJSON_AddItemToArray(any, num);
+        cJSON *obj = cJSON_CreateObject();
+        cJSON_AddStringToObject(obj, "type", "object");
+        cJSON_AddFalseToObject(obj, "additionalProperties");
+        cJSON *req = cJSON_AddArrayToObject(obj, "required");
+        cJSON_AddItemToArray(req, cJSON_CreateString("distribution"));
+        cJSON_AddItemToArray(req, cJSON_CreateString("min"));
+        cJSON_AddItemToArray(req, cJSON_CreateString("max"));
+        cJSON *props = cJSON_AddObjectToObject(obj, "properties");
+        cJSON *kind = cJSON_AddObjectToObject(props, "distribution");
+        cJSON *names = cJSON_AddArrayToObject(kind, "enum");
+        for (int i = 1; distribution_choices[i]; i++)
+            cJSON_AddItemToArray(names, cJSON_CreateString(distribution_choices[i]));
+        const char *fields[] = {"mean", "std", "min", "max"};
+        for (int i = 0; i < 4; i++) {
+            cJSON *f = cJSON_AddObjectToObject(props, fields[i]);
+            cJSON_AddStringToObject(f, "type", "number");
+            cJSON_AddNumberToObject(f, "minimum", i == 1 ? 0 : s->min);
+            cJSON_AddNumberToObject(f, "maximum", s->max);
+        }
+        cJSON_AddItemToArray(any, obj);
+        break;
+    }
+    case P_GRAINS: {
+        cJSON_AddStringToObject(p, "type", "array");
+        cJSON *items = cJSON_AddObjectToObject(p, "items");
+        cJSON_AddStringToObject(items, "type", "object");
+        cJSON *req = cJSON_AddArrayToObject(items, "required");
+        cJSON_AddItemToArray(req, cJSON_CreateString("position"));
         break;
     }
     case P_VEC3: {

@@ -11,7 +11,9 @@
 #include "diag.h"
 #include "scene.h"
 
-typedef enum { P_NUMBER, P_INTEGER, P_BOOL, P_CHOICE, P_VEC3 } ParamType;
+/* P_DIST: a number, or {"distribution": "uniform|normal|lognormal", "mean", "std", "min",
+ * "max"} (limits apply to every value); P_GRAINS: the list of initial.grains. */
+typedef enum { P_NUMBER, P_INTEGER, P_BOOL, P_CHOICE, P_VEC3, P_DIST, P_GRAINS } ParamType;
 
 typedef struct ParamSpec {
     const char *key;              /* dotted path, e.g. "particles.diameter" */

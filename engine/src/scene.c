@@ -1,14 +1,21 @@
-/* scene.c: checks that involve several keys, and the grains a scene starts with. */
+/* scene.c: checks that involve several keys, and the grains a scene starts with.
+ *
+ * Every random number is a hash of (seed, grain id, purpose, attempt), so the same scene and
+ * seed give the same grains on any number of ranks, and every rank can build them alone. */
 #include "scene.h"
 
 #include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
 
 #include "diag.h"
 #include "grains.h"
-#include "params.h"
+#include "scene_init.h"
 
-int scene_check(const Scene *s, Diag *d);
-void scene_place_grains(const Scene *s, Grains *g);
+
+
+static double largest(const Distribution *dist) { return dist->kind == DIST_FIXED ? dist->value : dist->max; }
 
 int scene_check(const Scene *s, Diag *d)
 {
@@ -24,29 +31,215 @@ int scene_check(const Scene *s, Diag *d)
     if (steps > 2e9)
         diag_add(d, "time.dt", "value %g s with time.duration = %g s needs %.3g steps; allowed at "
                  "most 2e9 steps (use a longer dt or a shorter duration)", s->dt, s->duration, steps);
-    if (s->count == 1) {
-        double r = 0.5 * s->diameter;
-        if (s->bed_kind == BED_FLAT && s->initial_position[2] < r)
+    if (s->placement == PLACE_POINT) {
+        double r = 0.5 * largest(&s->diameter_dist);
+        if (s->count > 1)
+            diag_add(d, "particles.count", "value %d needs initial.placement=random, lattice or "
+                     "list; allowed 1 with initial.placement=point", s->count);
+        if (s->bed_kind != BED_NONE && s->initial_position[2] < r)
             diag_add(d, "initial.position", "z = %g m puts the grain into the bed; allowed from its "
                      "radius %g m up", s->initial_position[2], r);
-    } else {
-        diag_add(d, "particles.count", "value %d: several grains need collisions and placement, "
-                 "which this engine does not have yet; allowed 1 to 1", s->count);
     }
+    if (s->placement == PLACE_LIST && s->n_listed != s->count)
+        diag_add(d, "initial.grains", "lists %d grains but particles.count is %d; allowed: the "
+                 "same number", s->n_listed, s->count);
+    if (s->placement != PLACE_LIST && s->n_listed > 0)
+        diag_add(d, "initial.grains", "is given but initial.placement is not list");
+    for (int k = 0; k < 3; k++)
+        if (s->region_min[k] >= s->region_max[k])
+            diag_add(d, "initial.region_max", "component %d (%g m) must be above initial.region_min "
+                     "(%g m)", k, s->region_max[k], s->region_min[k]);
     return d->count - before;
 }
 
-void scene_place_grains(const Scene *s, Grains *g)
+/* ---- counter-based random numbers ---- */
+
+static uint64_t mix64(uint64_t x)
+{
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+enum Stream { S_DIAMETER, S_DENSITY, S_X, S_Y, S_Z, S_VX, S_VY, S_VZ };
+
+/* Uniform in (0, 1), a pure function of its arguments. */
+static double uniform01(const Scene *s, uint64_t grain, uint64_t stream, uint64_t attempt)
+{
+    uint64_t h = mix64((uint64_t)s->seed ^ mix64(grain ^ mix64(stream ^ mix64(attempt))));
+    return ((double)(h >> 11) + 0.5) * 0x1.0p-53;
+}
+
+static double normal01(const Scene *s, uint64_t grain, uint64_t stream, uint64_t attempt)
+{
+    double u1 = uniform01(s, grain, stream, 2 * attempt), u2 = uniform01(s, grain, stream, 2 * attempt + 1);
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
+}
+
+static double draw(const Scene *s, const Distribution *dist, uint64_t grain, uint64_t stream)
+{
+    if (dist->kind == DIST_FIXED) return dist->value;
+    if (dist->kind == DIST_UNIFORM)
+        return dist->min + (dist->max - dist->min) * uniform01(s, grain, stream, 0);
+    double mu = dist->mean, sigma = dist->std;
+    if (dist->kind == DIST_LOGNORMAL) { /* mean and std are those of the value itself */
+        double var_log = log1p((dist->std / dist->mean) * (dist->std / dist->mean));
+        mu = log(dist->mean) - 0.5 * var_log;
+        sigma = sqrt(var_log);
+    }
+    for (uint64_t attempt = 0; attempt < 1000; attempt++) { /* truncation by rejection */
+        double z = mu + sigma * normal01(s, grain, stream, attempt);
+        double x = dist->kind == DIST_LOGNORMAL ? exp(z) : z;
+        if (x >= dist->min && x <= dist->max) return x;
+    }
+    return dist->mean;
+}
+
+/* ---- overlap checks for random placement: a hashed grid of cells one largest diameter wide ---- */
+
+typedef struct PlacedGrid {
+    double cell;
+    size_t mask;
+    long *head, *next;
+} PlacedGrid;
+
+static size_t cell_hash(long ix, long iy, long iz, size_t mask)
+{
+    uint64_t h = mix64((uint64_t)ix * 73856093ull ^ (uint64_t)iy * 19349663ull ^ (uint64_t)iz * 83492791ull);
+    return (size_t)h & mask;
+}
+
+static double periodic_gap(double a, double b, double length)
+{
+    double dx = a - b;
+    return dx - length * nearbyint(dx / length);
+}
+
+static int overlaps(const PlacedGrid *pg, const Grains *g, const Scene *s, double x, double y,
+                    double z, double r)
+{
+    long cx = (long)floor(x / pg->cell), cy = (long)floor(y / pg->cell), cz = (long)floor(z / pg->cell);
+    long nx = (long)ceil(s->domain_size[0] / pg->cell), ny = (long)ceil(s->domain_size[1] / pg->cell);
+    for (long a = -1; a <= 1; a++)
+        for (long b = -1; b <= 1; b++)
+            for (long c = -1; c <= 1; c++) {
+                long ix = ((cx + a) % nx + nx) % nx, iy = ((cy + b) % ny + ny) % ny;
+                for (long j = pg->head[cell_hash(ix, iy, cz + c, pg->mask)]; j >= 0; j = pg->next[j]) {
+                    double dx = periodic_gap(x, g->x[j], s->domain_size[0]);
+                    double dy = periodic_gap(y, g->y[j], s->domain_size[1]);
+                    double dz = z - g->z[j], reach = r + g->radius[j];
+                    if (dx * dx + dy * dy + dz * dz < reach * reach) return 1;
+                }
+            }
+    return 0;
+}
+
+static void insert(PlacedGrid *pg, const Scene *s, const Grains *g, size_t i)
+{
+    long nx = (long)ceil(s->domain_size[0] / pg->cell), ny = (long)ceil(s->domain_size[1] / pg->cell);
+    long ix = (long)floor(g->x[i] / pg->cell) % nx, iy = (long)floor(g->y[i] / pg->cell) % ny;
+    size_t h = cell_hash(ix, iy, (long)floor(g->z[i] / pg->cell), pg->mask);
+    pg->next[i] = pg->head[h];
+    pg->head[h] = (long)i;
+}
+
+/* The box random and lattice fill: the region clipped to the domain, above the bed. */
+static void fill_box(const Scene *s, double lo[3], double hi[3])
+{
+    double floor_z = s->bed_kind == BED_ROUGH ? bed_grain_size(s) : 0.0;
+    for (int k = 0; k < 3; k++) {
+        lo[k] = fmax(s->region_min[k], k == 2 ? floor_z : 0.0);
+        hi[k] = fmin(s->region_max[k], s->domain_size[k]);
+    }
+}
+
+double bed_grain_size(const Scene *s)
+{
+    return s->bed_grain_diameter > 0 ? s->bed_grain_diameter : s->diameter;
+}
+
+static int place_random(const Scene *s, Grains *g, Diag *d)
+{
+    double lo[3], hi[3], dmax = 0.0;
+    fill_box(s, lo, hi);
+    for (size_t i = 0; i < g->n; i++) dmax = fmax(dmax, g->diameter[i]);
+    PlacedGrid pg = {.cell = dmax};
+    size_t buckets = 1;
+    while (buckets < 2 * g->n) buckets <<= 1;
+    pg.mask = buckets - 1;
+    pg.head = malloc(buckets * sizeof *pg.head);
+    pg.next = malloc(g->n * sizeof *pg.next);
+    for (size_t b = 0; b < buckets; b++) pg.head[b] = -1;
+    int err = 0;
+    for (size_t i = 0; i < g->n && !err; i++) {
+        double r = g->radius[i];
+        int placed = 0;
+        for (uint64_t attempt = 0; attempt < 10000 && !placed; attempt++) {
+            double x = lo[0] + (hi[0] - lo[0]) * uniform01(s, i, S_X, attempt);
+            double y = lo[1] + (hi[1] - lo[1]) * uniform01(s, i, S_Y, attempt);
+            double z = lo[2] + r + (hi[2] - lo[2] - 2 * r) * uniform01(s, i, S_Z, attempt);
+            if (hi[2] - lo[2] < 2 * r) break;
+            if (overlaps(&pg, g, s, x, y, z, r)) continue;
+            g->x[i] = x, g->y[i] = y, g->z[i] = z;
+            insert(&pg, s, g, i);
+            placed = 1;
+        }
+        if (!placed) {
+            diag_add(d, "initial.placement", "random placement found no free place for grain %zu of "
+                     "%zu in the region [%g, %g] x [%g, %g] x [%g, %g] m: it is too dense; allowed: "
+                     "a larger region or domain, fewer grains, or initial.placement=lattice",
+                     i, g->n, lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
+            err = 1;
+        }
+    }
+    free(pg.head);
+    free(pg.next);
+    return err;
+}
+
+static int place_lattice(const Scene *s, Grains *g, Diag *d)
+{
+    double lo[3], hi[3], dmax = 0.0;
+    fill_box(s, lo, hi);
+    for (size_t i = 0; i < g->n; i++) dmax = fmax(dmax, g->diameter[i]);
+    double a = 1.05 * dmax; /* a small gap keeps neighbours from touching at the start */
+    long n[3];
+    for (int k = 0; k < 3; k++) n[k] = (long)floor((hi[k] - lo[k]) / a);
+    if (n[0] * n[1] * n[2] < (long)g->n) {
+        diag_add(d, "initial.placement", "a lattice of spacing %g m holds %ld grains in the region "
+                 "[%g, %g] x [%g, %g] x [%g, %g] m; allowed up to that many (particles.count is %zu)",
+                 a, n[0] * n[1] * n[2], lo[0], hi[0], lo[1], hi[1], lo[2], hi[2], g->n);
+        return 1;
+    }
+    for (size_t i = 0; i < g->n; i++) {
+        long ix = (long)i % n[0], iy = ((long)i / n[0]) % n[1], iz = (long)i / (n[0] * n[1]);
+        g->x[i] = lo[0] + (ix + 0.5) * a;
+        g->y[i] = lo[1] + (iy + 0.5) * a;
+        g->z[i] = lo[2] + (iz + 0.5) * a;
+    }
+    return 0;
+}
+
+int scene_place_grains(const Scene *s, Grains *g, Diag *d)
 {
     for (size_t i = 0; i < g->n; i++) {
+        const ListedGrain *lg = s->placement == PLACE_LIST ? &s->listed[i] : NULL;
         g->id[i] = (int64_t)i;
-        g->diameter[i] = s->diameter;
-        g->density[i] = s->density;
-        g->x[i] = s->initial_position[0];
-        g->y[i] = s->initial_position[1];
-        g->z[i] = s->initial_position[2];
-        g->vx[i] = s->initial_velocity[0];
-        g->vy[i] = s->initial_velocity[1];
-        g->vz[i] = s->initial_velocity[2];
+        g->diameter[i] = lg && lg->diameter > 0 ? lg->diameter : draw(s, &s->diameter_dist, i, S_DIAMETER);
+        g->density[i] = lg && lg->density > 0 ? lg->density : draw(s, &s->density_dist, i, S_DENSITY);
+        g->radius[i] = 0.5 * g->diameter[i];
+        const double *v = lg ? lg->velocity : s->initial_velocity;
+        double spread = lg ? 0.0 : s->velocity_spread;
+        g->vx[i] = v[0] + (spread > 0 ? spread * normal01(s, i, S_VX, 0) : 0.0);
+        g->vy[i] = v[1] + (spread > 0 ? spread * normal01(s, i, S_VY, 0) : 0.0);
+        g->vz[i] = v[2] + (spread > 0 ? spread * normal01(s, i, S_VZ, 0) : 0.0);
+        const double *p = lg ? lg->position : s->initial_position;
+        g->x[i] = p[0], g->y[i] = p[1], g->z[i] = p[2];
+    }
+    switch (s->placement) {
+    case PLACE_RANDOM: return place_random(s, g, d);
+    case PLACE_LATTICE: return place_lattice(s, g, d);
+    default: return 0;
     }
 }

@@ -11,15 +11,37 @@
 /* Choice lists: the order must match the choice strings in params.c. */
 enum FluidProfile { PROFILE_STILL, PROFILE_UNIFORM, PROFILE_LINEAR, PROFILE_LOG, PROFILE_POWER };
 enum DragLaw { DRAG_NONE, DRAG_CONSTANT, DRAG_STOKES, DRAG_SCHILLER_NAUMANN };
-enum BedKind { BED_NONE, BED_FLAT };
+enum BedKind { BED_NONE, BED_FLAT, BED_ROUGH };
+enum TopKind { TOP_WALL, TOP_OPEN };
+enum Placement { PLACE_POINT, PLACE_RANDOM, PLACE_LATTICE, PLACE_LIST };
+enum CollisionModel { COLLIDE_NONE, COLLIDE_HARD, COLLIDE_SOFT };
+enum CollisionSearch { SEARCH_CELLS, SEARCH_ALL_PAIRS };
+enum DistributionKind { DIST_FIXED, DIST_UNIFORM, DIST_NORMAL, DIST_LOGNORMAL };
+
+/* A grain property: one value for all grains, or drawn per grain from a distribution
+ * (uniform on [min, max]; normal or lognormal with the given mean and standard deviation of
+ * the property itself, truncated to [min, max]). */
+typedef struct Distribution {
+    int kind;                  /* enum DistributionKind */
+    double value;              /* DIST_FIXED */
+    double mean, std, min, max;
+} Distribution;
+
+/* One grain of initial.placement=list; diameter and density 0 mean "from particles.*". */
+typedef struct ListedGrain {
+    double position[3], velocity[3];
+    double diameter, density;
+} ListedGrain;
 enum Integrator { INT_EULER, INT_NSV, INT_VERLET, INT_RK4, INT_EXPONENTIAL };
 enum ParallelMode { MODE_REPLICATED, MODE_DOMAIN };
 
 typedef struct Scene {
     /* particles */
     int count;                 /* number of grains */
-    double diameter;           /* m */
-    double density;            /* kg/m^3 */
+    Distribution diameter_dist; /* m */
+    Distribution density_dist;  /* kg/m^3 */
+    double diameter;           /* m: the fixed value, or the distribution's mean */
+    double density;            /* kg/m^3: likewise */
     /* fluid */
     double fluid_density;      /* kg/m^3 */
     double viscosity;          /* Pa s (dynamic) */
@@ -42,11 +64,24 @@ typedef struct Scene {
     int bed_kind;              /* enum BedKind */
     double bed_restitution;    /* normal coefficient of restitution at the bed */
     double bed_tangential_restitution; /* kept fraction of the along-bed velocity at impact */
+    double bed_grain_diameter; /* m: fixed grains of the rough bed (0: the grains' mean) */
+    /* collisions between grains */
+    int collision_model;       /* enum CollisionModel */
+    double collision_restitution;
+    int collision_search;      /* enum CollisionSearch */
+    double contact_stiffness;  /* N/m, soft contacts */
     /* domain */
     double domain_size[3];     /* m; periodic in x and y */
+    int top;                   /* enum TopKind: the lid at z = Lz */
     /* initial condition */
     double initial_position[3]; /* m */
     double initial_velocity[3]; /* m/s */
+    int placement;             /* enum Placement */
+    double region_min[3], region_max[3]; /* m: where random and lattice place grains */
+    int seed;
+    double velocity_spread;    /* m/s: standard deviation added to each velocity component */
+    int n_listed;
+    ListedGrain *listed;       /* initial.grains (placement=list), malloc'd */
     /* time */
     double dt;                 /* s */
     double duration;           /* s */

@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "collide.h"
 #include "errors.h"
 #include "forces.h"
 #include "grains.h"
@@ -22,13 +23,13 @@
 #include "parallel.h"
 #include "params.h"
 #include "scene.h"
+#include "scene_init.h"
 #include "timers.h"
 
 #ifndef SEDSIM_VERSION
 #define SEDSIM_VERSION "0.1.0"
 #endif
 
-void scene_place_grains(const Scene *s, Grains *g);
 
 typedef struct Args {
     int help, schema, version, check;
@@ -99,7 +100,9 @@ static cJSON *physics_summary(const Scene *s, const Stepper *st)
     cJSON_AddStringToObject(p, "fluid_profile",
                             ph->need_fluid ? choice_name("fluid.profile", s->profile) : "still");
     cJSON_AddStringToObject(p, "bed", choice_name("bed.kind", s->bed_kind));
-    cJSON_AddStringToObject(p, "collisions", "none");
+    cJSON_AddStringToObject(p, "collisions", s->count > 1 ? choice_name("collisions.model", s->collision_model) : "none");
+    cJSON_AddStringToObject(p, "collision_search", s->count > 1 && s->collision_model != COLLIDE_NONE
+                                                       ? choice_name("collisions.search", s->collision_search) : "none");
     cJSON_AddStringToObject(p, "integrator", choice_name("time.integrator", s->integrator));
     return p;
 }
@@ -125,17 +128,37 @@ static void choose_outdir(const Args *a, char *out, size_t n, Diag *d)
 typedef struct Run {
     const Scene *scene;
     Stepper stepper;
-    Grains grains;
+    Collider collider;
+    Grains grains;           /* this rank's grains (all of them unless domain mode) */
+    Grains everyone;         /* domain mode, rank 0: all grains gathered for output */
+    bool domain;             /* parallel.mode=domain on several ranks */
+    Slab slab;
     Output *output;          /* rank 0 only */
     long steps, frame_stride, progress_stride;
-    size_t lo, hi;           /* this rank's share */
+    size_t lo, hi;           /* replicated: the share this rank advances */
     long frames;
+    double min_diameter;
 } Run;
 
-static void report_blowup(const Run *r, long step, long grain)
+/* All grains on rank 0 (gathered in domain mode). */
+static const Grains *all_grains(Run *r)
+{
+    if (!r->domain) return &r->grains;
+    par_gather_grains(&r->grains, &r->everyone);
+    return &r->everyone;
+}
+
+static size_t index_of(const Grains *g, int64_t id)
+{
+    for (size_t i = 0; i < g->n; i++)
+        if (g->id[i] == id) return i;
+    return 0;
+}
+
+static void report_blowup(const Run *r, const Grains *g, long step, int64_t id)
 {
     const Scene *s = r->scene;
-    const Grains *g = &r->grains;
+    size_t grain = index_of(g, id);
     double d = g->diameter[grain], rho = g->density[grain];
     double tau_stokes = drag_response_time(s, d, rho, 0.0);
     double tau_stiff = drag_response_time(s, d, rho, settling_speed(s, d, rho));
@@ -153,18 +176,30 @@ static void report_blowup(const Run *r, long step, long grain)
             "(Stokes: %.3g s); time.integrator=%s is stable only for dt below about 2 tau.\n"
             "sedsim: a stable choice: time.dt <= %.2g s, or time.integrator=exponential "
             "(stable at any dt).\n",
-            step, step * s->dt, (long long)g->id[grain], state, s->dt, tau, tau_stokes,
+            step, step * s->dt, (long long)id, state, s->dt, tau, tau_stokes,
             choice_name("time.integrator", s->integrator), 0.5 * tau);
+}
+
+static void report_fast_collisions(const Run *r, long step, double speed)
+{
+    double allowed = 0.25 * r->min_diameter / speed;
+    fprintf(stderr,
+            "sedsim: time step too long for collisions at step %ld (t = %.6g s): the fastest grain "
+            "(%.3g m/s) moves %.3g m per step, more than a quarter of the smallest diameter "
+            "%.3g m, so grains could pass through each other unseen.\n"
+            "sedsim: a safe choice: time.dt <= %.2g s.\n",
+            step, step * r->scene->dt, speed, speed * r->scene->dt, r->min_diameter, allowed);
 }
 
 static int write_frame(Run *r, long step)
 {
-    if (par_rank() != 0) return 0;
     double t0 = wall_now();
-    int err = output_frame(r->output, &r->grains, step, step * r->scene->dt);
+    const Grains *all = all_grains(r);
+    int err = 0;
+    if (par_rank() == 0) err = output_frame(r->output, all, step, step * r->scene->dt);
     r->frames++;
     timer_add(T_OUTPUT, t0);
-    return err;
+    return par_bcast_int(err);
 }
 
 static void progress(const Run *r, long step)
@@ -175,28 +210,61 @@ static void progress(const Run *r, long step)
     fflush(stdout);
 }
 
-/* The time step, phase by phase. Returns an exit code. */
+/* After the advance: share the new state (replicated), or move grains between slabs and
+ * refresh the halos (domain). */
+static void exchange(Run *r)
+{
+    if (par_size() == 1) return;
+    double t0 = wall_now();
+    par_barrier();
+    timer_add(T_WAIT, t0);
+    t0 = wall_now();
+    if (r->domain) {
+        size_t first_new = par_migrate(&r->grains, &r->slab);
+        forces_grain_constants(r->scene, &r->grains, first_new, r->grains.n_own);
+        if (r->collider.model != COLLIDE_NONE) par_exchange_halo(&r->grains, &r->slab);
+    } else {
+        par_allgather_state(&r->grains);
+    }
+    timer_add(T_TRANSFER, t0);
+}
+
+/* The time step, phase by phase: collisions (from the state at the start of the step), the
+ * advance of each grain, the exchange between ranks, the checks, the output. Returns an exit
+ * code. */
 static int run_steps(Run *r)
 {
+    Grains *g = &r->grains;
+    double x_lo = r->domain ? r->slab.lo - r->slab.halo : 0.0;
+    double x_hi = r->domain ? r->slab.hi + r->slab.halo : r->scene->domain_size[0];
+    const bool collide = r->collider.model != COLLIDE_NONE;
     if (write_frame(r, 0) != 0) return EXIT_OUTPUT;
     for (long step = 1; step <= r->steps; step++) {
         double t0 = wall_now();
-        long bad = advance_grains(&r->stepper, &r->grains, r->lo, r->hi);
+        if (collide) collide_grains(&r->collider, g, x_lo, x_hi);
+        timer_add(T_COLLIDE, t0);
+
+        t0 = wall_now();
+        size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
+        AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
         timer_add(T_ADVANCE, t0);
 
+        /* checks: one reduction for the fastest grain and the first blown-up id */
         t0 = wall_now();
-        par_barrier();
-        timer_add(T_WAIT, t0);
-
-        t0 = wall_now();
-        par_allgather_state(&r->grains);
-        bad = par_min_long(bad < 0 ? LONG_MAX : bad);
+        double check[2] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY};
+        par_max_doubles(check, 2);
         timer_add(T_TRANSFER, t0);
-
-        if (bad != LONG_MAX) {
-            if (par_rank() == 0) report_blowup(r, step, bad);
+        if (check[1] > -INFINITY) {
+            if (!r->domain) par_allgather_state(g);
+            const Grains *all = all_grains(r);
+            if (par_rank() == 0) report_blowup(r, all, step, (int64_t)(-check[1]));
             return EXIT_BLOWUP;
         }
+        if (collide && check[0] * r->scene->dt > 0.25 * r->min_diameter) {
+            if (par_rank() == 0) report_fast_collisions(r, step, check[0]);
+            return EXIT_BLOWUP;
+        }
+        exchange(r);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;
         progress(r, step);
@@ -219,7 +287,7 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
     cJSON_AddStringToObject(t, "status", status[code]);
     cJSON_AddNumberToObject(t, "ranks", size);
     cJSON_AddStringToObject(t, "mode", size > 1 ? choice_name("parallel.mode", s->parallel_mode) : "serial");
-    cJSON_AddNumberToObject(t, "particles", (double)r->grains.n);
+    cJSON_AddNumberToObject(t, "particles", (double)s->count);
     cJSON_AddNumberToObject(t, "steps", (double)r->steps);
     cJSON_AddNumberToObject(t, "dt", s->dt);
     cJSON_AddNumberToObject(t, "frames", (double)r->frames);
@@ -252,6 +320,70 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
     return text;
 }
 
+/* Builds the grains, the stepper, the collider and this rank's share or slab. Every rank
+ * builds the same grains from the scene; domain mode then keeps only its slab's. Returns the
+ * number of messages added (a scene that cannot be set up: exit 2). */
+static int setup_run(Run *r, const Scene *s, Diag *d)
+{
+    Grains *g = &r->grains;
+    grains_alloc(g, (size_t)s->count);
+    if (scene_place_grains(s, g, d) != 0) return d->count;
+    forces_grain_constants(s, g, 0, g->n);
+    stepper_init(&r->stepper, s);
+    double largest = 0.0, lightest = INFINITY;
+    r->min_diameter = INFINITY;
+    for (size_t i = 0; i < g->n; i++) {
+        largest = fmax(largest, g->diameter[i]);
+        r->min_diameter = fmin(r->min_diameter, g->diameter[i]);
+        lightest = fmin(lightest, g->mass[i]);
+    }
+    Collider *c = &r->collider;
+    collider_init(c, s, largest);
+    if (s->count < 2) c->model = COLLIDE_NONE; /* one grain: no search at all */
+    double contact_time = soft_contact_time(c, lightest);
+    if (s->dt > contact_time / 10.0)
+        diag_add(d, "time.dt", "value %g s is too long for soft contacts lasting %.3g s "
+                 "(collisions.stiffness = %g N/m); allowed up to a tenth of a contact, %.3g s",
+                 s->dt, contact_time, s->contact_stiffness, contact_time / 10.0);
+    if (s->top == TOP_WALL && s->placement == PLACE_POINT && s->initial_position[2] + 0.5 * largest > s->domain_size[2])
+        diag_add(d, "initial.position", "z = %g m puts the grain above the lid at domain.size z = "
+                 "%g m; allowed below it, or domain.top=open", s->initial_position[2], s->domain_size[2]);
+
+    r->steps = (long)llround(s->duration / s->dt);
+    r->frame_stride = s->output_interval > 0 ? (long)llround(s->output_interval / s->dt) : 1;
+    if (r->frame_stride < 1) r->frame_stride = 1;
+    r->progress_stride = s->progress_lines > 0 ? (long)ceil((double)r->steps / s->progress_lines) : 0;
+    if (r->progress_stride < 1 && s->progress_lines > 0) r->progress_stride = 1;
+
+    int size = par_size(), rank = par_rank();
+    r->domain = s->parallel_mode == MODE_DOMAIN && size > 1;
+    par_share(g->n, rank, &r->lo, &r->hi);
+    if (!r->domain) return d->count;
+
+    double width = s->domain_size[0] / size;
+    r->slab = (Slab){rank * width, rank == size - 1 ? s->domain_size[0] : (rank + 1) * width,
+                     s->domain_size[0], 1.001 * largest};
+    if (width < 2.0 * r->slab.halo)
+        diag_add(d, "parallel.mode", "domain: %d ranks cut domain.size x = %g m into slabs of %g m, "
+                 "narrower than two grain diameters (%g m); allowed up to %d ranks, or "
+                 "parallel.mode=replicated", size, s->domain_size[0], width, 2.0 * r->slab.halo,
+                 (int)floor(s->domain_size[0] / (2.0 * r->slab.halo)));
+    if (d->count) return d->count;
+    c->periodic_x = false;
+    /* keep this slab's grains (positions start inside the box; wrap the rest first) */
+    size_t kept = 0;
+    for (size_t i = 0; i < g->n; i++) {
+        double x = g->x[i] - s->domain_size[0] * floor(g->x[i] / s->domain_size[0]);
+        g->image_x[i] = (int32_t)floor(g->x[i] / s->domain_size[0]);
+        g->x[i] = x;
+        if (x >= r->slab.lo && x < r->slab.hi) grains_copy(g, kept++, i);
+    }
+    grains_alloc(&r->everyone, rank == 0 ? g->n : 0);
+    g->n = g->n_own = kept;
+    if (c->model != COLLIDE_NONE) par_exchange_halo(g, &r->slab);
+    return d->count;
+}
+
 /* Exit on every rank with `code` after rank 0 printed the diagnostics. */
 static int finish(int code, const Diag *d)
 {
@@ -276,9 +408,19 @@ int main(int argc, char **argv)
     }
     if (diag.count) return finish(EXIT_BAD_INPUT, &diag);
 
-    char count_override[64];
-    const char *many_grains[] = {count_override, NULL};
+    /* sedsim N: N quartz grains of 0.5 mm at 5 % solids in a box 20 grains high, carried by the
+     * default log-law flow over a rough bed, with hard-sphere collisions */
+    char count_override[64], box_override[160], depth_override[64];
+    const double d = 5e-4, height = 20 * d;
+    double side = fmax(20 * d, sqrt((double)args.grains * M_PI / 6.0 * d * d * d / (0.05 * height)));
     snprintf(count_override, sizeof count_override, "particles.count=%ld", args.grains);
+    snprintf(box_override, sizeof box_override, "domain.size=[%.6g, %.6g, %.6g]", side, side, height);
+    snprintf(depth_override, sizeof depth_override, "fluid.depth=%.6g", height);
+    const char *many_grains[] = {count_override, box_override, depth_override,
+                                 "particles.diameter=5e-4", "initial.placement=random",
+                                 "initial.velocity=[0, 0, 0]", "bed.kind=rough",
+                                 "collisions.model=hard-sphere", "time.duration=0.05",
+                                 "output.interval=0.005", NULL};
     Scene scene;
     cJSON *resolved = NULL;
     scene_load(&scene, &resolved, args.grains > 0 ? many_grains : NULL, args.scene_path,
@@ -301,23 +443,14 @@ int main(int argc, char **argv)
     if (par_bcast_int(diag.count) != 0) return finish(EXIT_BAD_INPUT, &diag);
 
     Run run = {.scene = &scene};
-    grains_alloc(&run.grains, (size_t)scene.count);
-    scene_place_grains(&scene, &run.grains);
-    forces_grain_constants(&scene, &run.grains);
-    stepper_init(&run.stepper, &scene);
-    par_share(run.grains.n, par_rank(), &run.lo, &run.hi);
-    run.steps = (long)llround(scene.duration / scene.dt);
-    run.frame_stride = scene.output_interval > 0 ? (long)llround(scene.output_interval / scene.dt) : 1;
-    if (run.frame_stride < 1) run.frame_stride = 1;
-    run.progress_stride = scene.progress_lines > 0
-                              ? (long)ceil((double)run.steps / scene.progress_lines) : 0;
-    if (run.progress_stride < 1 && scene.progress_lines > 0) run.progress_stride = 1;
+    if (setup_run(&run, &scene, &diag) != 0) return finish(EXIT_BAD_INPUT, &diag);
 
     cJSON *physics = physics_summary(&scene, &run.stepper);
     char *physics_json = cJSON_PrintUnformatted(physics);
     int opened = 1;
+    const Grains *all = all_grains(&run); /* collective: rank 0 gets every grain */
     if (root) {
-        run.output = output_open(outdir, &scene, scene_json, physics_json, &run.grains);
+        run.output = output_open(outdir, &scene, scene_json, physics_json, all);
         opened = run.output != NULL;
         if (opened) fprintf(stderr, "sedsim: writing to %s\n", outdir);
     }
@@ -342,6 +475,9 @@ int main(int argc, char **argv)
         cJSON_Delete(physics);
     }
     grains_free(&run.grains);
+    grains_free(&run.everyone);
+    collider_free(&run.collider);
+    free(scene.listed);
     free(args.overrides);
     return finish(code, NULL);
 }

@@ -86,6 +86,7 @@ RHO_S = 2650.0
 STILL_WATER = (
     "fluid.profile=still",
     "bed.kind=none",
+    "domain.top=open",
     "forces.lift=false",
     "initial.position=[0,0,0]",
     "initial.velocity=[0,0,0]",

@@ -34,7 +34,8 @@ def test_schema_is_valid_and_carries_units_and_limits():
         assert key in params
     assert params["particles.diameter"]["x-unit"] == "m"
     assert params["fluid.viscosity"]["x-unit"] == "Pa s"
-    assert params["particles.diameter"]["minimum"] > 0
+    assert params["particles.diameter"]["oneOf"][0]["minimum"] > 0  # a number or a distribution
+    assert params["time.dt"]["minimum"] > 0
     assert "exponential" in params["time.integrator"]["enum"]
     # the resolved default scene is valid under the schema, and out-of-range is not
     resolved = json.loads(run_sedsim(None, "--check", quiet=False).stdout)

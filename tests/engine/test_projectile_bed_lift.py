@@ -24,6 +24,7 @@ def projectile_error(sedsim, integrator: str) -> float:
     r = sedsim(
         *NO_FLUID,
         "bed.kind=none",
+        "domain.top=open",
         "domain.size=[100,100,100]",
         f"initial.position={json.dumps(x0.tolist())}",
         f"initial.velocity={json.dumps(v0.tolist())}",
@@ -57,6 +58,7 @@ def test_bounces_on_the_flat_bed(sedsim):
         *NO_FLUID,
         f"particles.diameter={d}",
         f"bed.restitution={e}",
+        "domain.size=[1,1,1]",
         f"initial.position=[0,0,{h0 + d / 2}]",
         "initial.velocity=[0,0,0]",
         "time.dt=1e-4",

@@ -1,0 +1,225 @@
+#include "collide.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "errors.h"
+
+enum { MAX_CONTACTS = 64 };
+
+typedef struct Contact {
+    int64_t partner;
+    double dv[3];
+} Contact;
+
+void collider_init(Collider *c, const Scene *s, double largest_diameter)
+{
+    memset(c, 0, sizeof *c);
+    c->model = s->collision_model;
+    c->search = s->collision_search;
+    c->restitution = s->collision_restitution;
+    c->stiffness = s->contact_stiffness;
+    double log_e = log(fmax(s->collision_restitution, 1e-12));
+    c->damping_ratio = -log_e / sqrt(M_PI * M_PI + log_e * log_e);
+    c->dt = s->dt;
+    for (int k = 0; k < 3; k++) c->length[k] = s->domain_size[k];
+    c->periodic_x = true;
+    c->reach = largest_diameter;
+}
+
+void collider_free(Collider *c)
+{
+    free(c->cell_start);
+    free(c->cell_of);
+    free(c->sorted);
+    free(c->dvx);
+    free(c->dvy);
+    free(c->dvz);
+}
+
+double soft_contact_time(const Collider *c, double smallest_mass)
+{
+    if (c->model != COLLIDE_SOFT) return INFINITY;
+    double reduced = 0.5 * smallest_mass; /* two of the lightest grains */
+    double z = c->damping_ratio;
+    return M_PI / sqrt(c->stiffness / reduced * (1.0 - z * z));
+}
+
+static inline double min_image(double dx, double length)
+{
+    return dx - length * nearbyint(dx / length);
+}
+
+/* Velocity change of grain a from its contact with grain b, or 0 when they do not touch.
+ * The pair is always evaluated lower id first, so a and b get exactly opposite impulses. */
+static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t b, double dv[3],
+                            double *overlap)
+{
+    size_t lo = g->id[a] < g->id[b] ? a : b, hi = lo == a ? b : a;
+    double dx = g->x[hi] - g->x[lo], dy = g->y[hi] - g->y[lo], dz = g->z[hi] - g->z[lo];
+    if (c->periodic_x) dx = min_image(dx, c->length[0]);
+    dy = min_image(dy, c->length[1]);
+    double reach = g->radius[lo] + g->radius[hi];
+    double dist2 = dx * dx + dy * dy + dz * dz;
+    if (dist2 >= reach * reach || dist2 == 0.0) return 0;
+    double dist = sqrt(dist2);
+    double nx = dx / dist, ny = dy / dist, nz = dz / dist; /* unit normal from lo to hi */
+    double vn = (g->vx[lo] - g->vx[hi]) * nx + (g->vy[lo] - g->vy[hi]) * ny +
+                (g->vz[lo] - g->vz[hi]) * nz; /* > 0: approaching */
+    double m_lo = g->mass[lo], m_hi = g->mass[hi], reduced = m_lo * m_hi / (m_lo + m_hi);
+    *overlap = reach - dist;
+    double impulse = 0.0;
+    if (c->model == COLLIDE_HARD) {
+        if (vn > 0.0) impulse = (1.0 + c->restitution) * reduced * vn;
+    } else { /* soft: spring k * overlap plus a dashpot that gives the restitution */
+        double force = c->stiffness * (reach - dist) +
+                       2.0 * c->damping_ratio * sqrt(c->stiffness * reduced) * vn;
+        if (force > 0.0) impulse = force * c->dt;
+    }
+    double sign = a == lo ? -1.0 / m_lo : 1.0 / m_hi;
+    dv[0] = sign * impulse * nx, dv[1] = sign * impulse * ny, dv[2] = sign * impulse * nz;
+    return 1;
+}
+
+static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
+{
+    double span[3] = {x_hi - x_lo, c->length[1], c->length[2]};
+    long total = 1;
+    for (int k = 0; k < 3; k++) {
+        c->ncell[k] = (long)floor(span[k] / c->reach);
+        if (c->ncell[k] < 1) c->ncell[k] = 1;
+    }
+    /* a sparse scene needs no more cells than a few per grain */
+    long limit = 8 * (long)g->n + 4096;
+    for (;;) {
+        total = c->ncell[0] * c->ncell[1] * c->ncell[2];
+        if (total <= limit) break;
+        int k = c->ncell[0] >= c->ncell[1] && c->ncell[0] >= c->ncell[2] ? 0
+                : c->ncell[1] >= c->ncell[2]                            ? 1 : 2;
+        c->ncell[k] = (c->ncell[k] + 1) / 2;
+    }
+    for (int k = 0; k < 3; k++) c->cell_size[k] = span[k] / (double)c->ncell[k];
+    c->origin_x = x_lo;
+    if ((size_t)total + 1 > c->cells_capacity) {
+        free(c->cell_start);
+        c->cells_capacity = (size_t)total + 1;
+        c->cell_start = malloc(c->cells_capacity * sizeof *c->cell_start);
+    }
+    if (g->n > c->grains_capacity) {
+        c->grains_capacity = g->capacity > g->n ? g->capacity : g->n;
+        free(c->cell_of);
+        free(c->sorted);
+        c->cell_of = malloc(c->grains_capacity * sizeof *c->cell_of);
+        c->sorted = malloc(c->grains_capacity * sizeof *c->sorted);
+    }
+    if (!c->cell_start || !c->cell_of || !c->sorted) die(EXIT_INTERNAL, "out of memory for cells");
+    memset(c->cell_start, 0, ((size_t)total + 1) * sizeof *c->cell_start);
+    for (size_t i = 0; i < g->n; i++) {
+        long ix = (long)floor((g->x[i] - x_lo) / c->cell_size[0]);
+        long iy = (long)floor(g->y[i] / c->cell_size[1]);
+        long iz = (long)floor(g->z[i] / c->cell_size[2]);
+        ix = ix < 0 ? 0 : ix >= c->ncell[0] ? c->ncell[0] - 1 : ix;
+        iy = iy < 0 ? 0 : iy >= c->ncell[1] ? c->ncell[1] - 1 : iy;
+        iz = iz < 0 ? 0 : iz >= c->ncell[2] ? c->ncell[2] - 1 : iz;
+        long cell = (iz * c->ncell[1] + iy) * c->ncell[0] + ix;
+        c->cell_of[i] = cell;
+        c->cell_start[cell + 1]++;
+    }
+    for (long k = 0; k < total; k++) c->cell_start[k + 1] += c->cell_start[k];
+    /* counting sort; cell_of is reused as each cell's fill pointer afterwards */
+    for (size_t i = 0; i < g->n; i++) c->sorted[c->cell_start[c->cell_of[i]]++] = i;
+    for (long k = total; k > 0; k--) c->cell_start[k] = c->cell_start[k - 1];
+    c->cell_start[0] = 0;
+}
+
+/* The neighbour cell offsets along one axis, each cell visited once even in short periodic
+ * axes. Returns how many. */
+static int axis_offsets(long n, long at, bool periodic, long out[3])
+{
+    int k = 0;
+    if (periodic) {
+        if (n == 1) out[k++] = 0;
+        else if (n == 2) out[k++] = at, out[k++] = 1 - at;
+        else out[k++] = (at + n - 1) % n, out[k++] = at, out[k++] = (at + 1) % n;
+        return k;
+    }
+    for (long d = -1; d <= 1; d++)
+        if (at + d >= 0 && at + d < n) out[k++] = at + d;
+    return k;
+}
+
+static int by_partner(const void *a, const void *b)
+{
+    int64_t x = ((const Contact *)a)->partner, y = ((const Contact *)b)->partner;
+    return (x > y) - (x < y);
+}
+
+static int add_contact(const Collider *c, const Grains *g, size_t i, size_t j, Contact *list,
+                       int n, double *max_overlap)
+{
+    double dv[3], overlap;
+    if (!pair_kick(c, g, i, j, dv, &overlap)) return n;
+    if (n == MAX_CONTACTS) die(EXIT_INTERNAL, "grain %lld touches more than %d others",
+                               (long long)g->id[i], MAX_CONTACTS);
+    if (overlap > *max_overlap) *max_overlap = overlap;
+    list[n].partner = g->id[j];
+    memcpy(list[n].dv, dv, sizeof dv);
+    return n + 1;
+}
+
+void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi)
+{
+    if (c->model == COLLIDE_NONE || g->n < 2) return;
+    if (g->capacity > c->dv_capacity) {
+        free(c->dvx);
+        free(c->dvy);
+        free(c->dvz);
+        size_t cap = g->capacity;
+        c->dvx = malloc(cap * sizeof(double));
+        c->dvy = malloc(cap * sizeof(double));
+        c->dvz = malloc(cap * sizeof(double));
+        if (!c->dvx || !c->dvy || !c->dvz) die(EXIT_INTERNAL, "out of memory for collisions");
+        c->dv_capacity = cap;
+    }
+    if (c->search == SEARCH_CELLS) build_cells(c, g, x_lo, x_hi);
+    long contacts = 0;
+    double max_overlap = 0.0;
+    for (size_t i = 0; i < g->n_own; i++) {
+        Contact list[MAX_CONTACTS];
+        int n = 0;
+        if (c->search == SEARCH_ALL_PAIRS) {
+            for (size_t j = 0; j < g->n; j++)
+                if (j != i) n = add_contact(c, g, i, j, list, n, &max_overlap);
+        } else {
+            long cell = 0, at[3], off[3][3];
+            int count[3];
+            long ix = (long)floor((g->x[i] - x_lo) / c->cell_size[0]);
+            long iy = (long)floor(g->y[i] / c->cell_size[1]);
+            long iz = (long)floor(g->z[i] / c->cell_size[2]);
+            at[0] = ix < 0 ? 0 : ix >= c->ncell[0] ? c->ncell[0] - 1 : ix;
+            at[1] = iy < 0 ? 0 : iy >= c->ncell[1] ? c->ncell[1] - 1 : iy;
+            at[2] = iz < 0 ? 0 : iz >= c->ncell[2] ? c->ncell[2] - 1 : iz;
+            count[0] = axis_offsets(c->ncell[0], at[0], c->periodic_x, off[0]);
+            count[1] = axis_offsets(c->ncell[1], at[1], true, off[1]);
+            count[2] = axis_offsets(c->ncell[2], at[2], false, off[2]);
+            for (int a = 0; a < count[2]; a++)
+                for (int b = 0; b < count[1]; b++)
+                    for (int k = 0; k < count[0]; k++) {
+                        cell = (off[2][a] * c->ncell[1] + off[1][b]) * c->ncell[0] + off[0][k];
+                        for (long p = c->cell_start[cell]; p < c->cell_start[cell + 1]; p++) {
+                            size_t j = c->sorted[p];
+                            if (j != i) n = add_contact(c, g, i, j, list, n, &max_overlap);
+                        }
+                    }
+        }
+        if (n > 1) qsort(list, (size_t)n, sizeof list[0], by_partner);
+        double sx = 0.0, sy = 0.0, sz = 0.0;
+        for (int k = 0; k < n; k++) sx += list[k].dv[0], sy += list[k].dv[1], sz += list[k].dv[2];
+        c->dvx[i] = sx, c->dvy[i] = sy, c->dvz[i] = sz;
+        contacts += n;
+    }
+    for (size_t i = 0; i < g->n_own; i++) g->vx[i] += c->dvx[i], g->vy[i] += c->dvy[i], g->vz[i] += c->dvz[i];
+    c->contacts = contacts / 2;
+    c->max_overlap = max_overlap;
+}
