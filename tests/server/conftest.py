@@ -57,6 +57,7 @@ class Lab:
     def student(self, name: str) -> dict[str, str]:
         r = self.client.post("/api/session", json={"name": name})
         assert r.status_code == 201, r.text
+        self.client.cookies.clear()  # each student speaks with its own bearer token
         return {"Authorization": f"Bearer {r.json()['token']}"}
 
     def submit(self, headers: dict[str, str], scene: dict[str, Any], **body: Any) -> dict:
