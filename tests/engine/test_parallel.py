@@ -1,0 +1,93 @@
+"""The parallel modes under Open MPI's mpirun: the same scene and seed give the same grains in
+serial, replicated and domain mode at 1, 2 and 3 ranks, and no grain is lost or duplicated."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from .conftest import MPI_ENV, SEDSIM
+
+# A dense, flowing scene: grains cross slab boundaries and collide often.
+SCENE = (
+    "particles.count=300",
+    "initial.placement=random",
+    "initial.seed=3",
+    "domain.size=[0.02,0.01,0.01]",
+    "fluid.depth=0.01",
+    "bed.kind=rough",
+    "collisions.model=hard-sphere",
+    "initial.velocity_spread=0.05",
+    "time.dt=2e-5",
+    "time.duration=0.05",
+    "output.interval=0.01",
+    "output.progress=0",
+)
+
+
+def mpirun(outdir: Path, ranks: int, *args: str) -> subprocess.CompletedProcess:
+    cmd = ["mpirun", "--oversubscribe", "-np", str(ranks), str(SEDSIM), *args, "-o", str(outdir)]
+    return subprocess.run(
+        cmd, capture_output=True, text=True, timeout=300, env={**os.environ, **MPI_ENV}
+    )
+
+
+def final_state(outdir: Path) -> np.ndarray:
+    with h5py.File(outdir / "particles.h5", "r") as f:
+        assert f["particles/id"][:].tolist() == list(range(f["particles/id"].shape[0]))
+        return np.concatenate([f["frames/position"][-1], f["frames/velocity"][-1]], axis=1)
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory) -> np.ndarray:
+    out = tmp_path_factory.mktemp("serial") / "run"
+    p = subprocess.run(
+        [str(SEDSIM), *SCENE, "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **MPI_ENV},
+    )
+    assert p.returncode == 0, p.stderr
+    return final_state(out)
+
+
+@pytest.mark.parametrize("mode", ["replicated", "domain"])
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_same_result_in_every_mode_and_rank_count(tmp_path, serial, mode, ranks):
+    p = mpirun(tmp_path / "run", ranks, *SCENE, f"parallel.mode={mode}")
+    assert p.returncode == 0, p.stderr
+    state = final_state(tmp_path / "run")
+    scale = np.abs(serial).max(axis=0)
+    assert np.all(np.abs(state - serial) <= 1e-12 * scale), np.abs(state - serial).max(axis=0)
+    timing = __import__("json").loads((tmp_path / "run" / "timing.json").read_text())
+    assert timing["ranks"] == ranks and len(timing["per_rank"]) == ranks
+    for rank in timing["per_rank"]:
+        assert rank["compute_seconds"] > 0
+        assert rank["communication_seconds"] == pytest.approx(
+            rank["waiting_seconds"] + rank["transfer_seconds"]
+        )
+
+
+def test_grains_move_across_slabs(serial):
+    # the flow carries grains further than one slab (a third of the box), so the domain runs
+    # above really migrated grains between ranks and still kept every id once
+    assert np.ptp(serial[:, 0]) > 0.02 / 3
+
+
+def test_the_lessons_command_line(tmp_path):
+    p = mpirun(tmp_path / "run", 4, "16", "output.progress=0")
+    assert p.returncode == 0, p.stderr
+    with h5py.File(tmp_path / "run" / "particles.h5", "r") as f:
+        assert f["frames/position"].shape[1] == 16
+
+
+def test_too_many_ranks_for_the_box_is_refused(tmp_path):
+    p = mpirun(tmp_path / "run", 3, *SCENE, "domain.size=[0.002,0.01,0.01]", "particles.count=5")
+    assert p.returncode == 2 and "parallel.mode" in p.stderr
+    assert not (tmp_path / "run").exists()
