@@ -1,0 +1,802 @@
+"""Scaling benchmark: nanoseconds per particle-step of sedsim against LAMMPS (issue 3, "Speed").
+
+Runs the full sediment scene (log-law flow, Schiller-Naumann drag, shear lift, hard-sphere
+collisions, rough bed, about 5 % solids) with the engine at N = 1e3 ... 1e6 grains, on 1 and 2 MPI
+ranks, in both parallel modes (replicated and domain); a free-streaming floor without collisions;
+the replicated all-pairs search at small N; and LAMMPS (pair gran/hooke, fix gravity, fix wall/gran,
+drag and lift toward the flow through fix addforce, deck bench/lammps/in.sediment) on the same N,
+box and number of steps.
+
+Writes bench/results/scaling.csv, scaling.md, scaling.png, scaling.svg and lammps_runs.log.
+
+    .venv/bin/python bench/scaling.py           # the full set, about 5-10 minutes on 2 cores
+    .venv/bin/python bench/scaling.py --quick   # N = 1e3 and 1e4 only, fewer steps
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SEDSIM = ROOT / "engine" / "build" / "sedsim"
+DECK = ROOT / "bench" / "lammps" / "in.sediment"
+RESULTS = ROOT / "bench" / "results"
+
+# The scene (SI units).
+D = 5e-4  # grain diameter, m
+RHO_S = 2650.0  # grain density, kg/m^3
+RHO_F = 998.2  # water, kg/m^3
+MU = 1.002e-3  # water, Pa s
+G = 9.81  # m/s^2
+USTAR = 0.03  # shear velocity of the log law, m/s
+KS = 1.25e-3  # roughness height k_s, m (z0 = k_s/30)
+DEPTH = 0.1  # flow depth, m
+CL = 0.2  # lift coefficient
+RESTITUTION = 0.65  # grain-grain and grain-bed
+SOLIDS = 0.05  # solids volume fraction
+LZ = 20 * D  # box height, m
+DT = 1e-5  # time step, s
+SEED = 1
+
+# LAMMPS contact: Hooke spring, collision time resolved by about 13 steps of DT.
+MASS = RHO_S * math.pi / 6 * D**3
+KN = 50.0  # N/m
+_OMEGA0 = math.sqrt(KN / (MASS / 2))
+_LN_E = -math.log(RESTITUTION)
+GAMMA_N = 2 * _OMEGA0 * _LN_E / math.sqrt(math.pi**2 + _LN_E**2)  # 1/s, gives e = RESTITUTION
+
+# Linear drag for the cheap LAMMPS deck: Schiller-Naumann at the slip Re of the settling grain.
+RE_LINEAR = 35.0
+GAMMA_LINEAR = 3 * math.pi * MU * D * (1 + 0.15 * RE_LINEAR**0.687)  # kg/s
+# Mean log-law speed over the box height, the uniform flow of the cheapest deck.
+_Z0 = KS / 30
+U_MEAN = USTAR / 0.41 * (math.log(LZ / _Z0) - 1 + _Z0 / LZ)  # m/s
+# LAMMPS decks (bench/lammps/drag_*.in): mode name and what the drag is.
+LAMMPS_DRAGS = {
+    "viscous": "lammps",
+    "linear": "lammps-linear",
+    "sn": "lammps-sn",
+}
+
+CAVEATS = """## Caveats
+
+- The machine has 2 cores shared with other work (builds, tests); LAMMPS reported 30-100 % CPU use
+  in its own runs, so single points can be off by a factor 2. At N = 1e6 only 3 steps are timed.
+- On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
+  the replicated and domain rows at 1 rank run the same code: their difference is noise.
+- sedsim's timing.json `ns_per_particle_step` for parallel.mode=domain on 2 ranks is about twice
+  wall_seconds / (N steps) (per core), for replicated it equals it; this table always uses
+  wall_seconds / (N steps).
+"""
+
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+
+
+@dataclass
+class Result:
+    code: str  # sedsim | lammps
+    mode: str  # replicated | domain | free-stream | lammps
+    search: str  # cells | all-pairs | none | neighbor-bin
+    ranks: int
+    n: int
+    steps: int
+    wall_seconds: float | None = None
+    compute_seconds: float | None = None
+    communication_seconds: float | None = None
+    repeats: int = 0
+    status: str = "ok"
+    walls: list[float] = field(default_factory=list)
+
+    @property
+    def ns(self) -> float | None:
+        if self.wall_seconds is None:
+            return None
+        return self.wall_seconds / (self.n * self.steps) * 1e9
+
+    @property
+    def label(self) -> str:
+        if self.code == "lammps":
+            kind = {"lammps": "uniform-flow drag", "lammps-linear": "log-law linear drag + lift"}
+            what = kind.get(self.mode, "Schiller-Naumann + lift")
+            return f"LAMMPS {what} {self.ranks} rank{'s' if self.ranks > 1 else ''}"
+        if self.mode == "free-stream":
+            return f"sedsim free-stream (no collisions) {self.ranks}r"
+        if self.search == "all-pairs":
+            return f"sedsim replicated all-pairs {self.ranks}r"
+        return f"sedsim {self.mode} {self.ranks} rank{'s' if self.ranks > 1 else ''}"
+
+
+def box(n: int) -> tuple[float, float, float]:
+    """Box [Lx, Ly, Lz] with Lx = Ly, Lz = 20 d and SOLIDS volume fraction for n grains."""
+    volume = n * math.pi / 6 * D**3 / SOLIDS
+    side = math.sqrt(volume / LZ)
+    return side, side, LZ
+
+
+def steps_for(n: int, quick: bool) -> int:
+    """Steps so that each point costs about the same particle-steps (1-20 s of wall time)."""
+    budget = 2e5 if quick else 2e6
+    return int(min(2000, max(3, round(budget / n))))
+
+
+def repeats_for(n: int, quick: bool) -> int:
+    return 1 if quick or n > 10_000 else 3
+
+
+# ----------------------------------------------------------------------------------------------
+# LAMMPS
+
+
+def lattice_positions(n: int, size: tuple[float, float, float], seed: int) -> np.ndarray:
+    """n non-overlapping grain centres: random sites of a box-filling lattice, jittered."""
+    lx, ly, lz = size
+    a0 = D * (math.pi / 6 / SOLIDS) ** (1 / 3)
+    nz = max(1, int(lz // a0))
+    nxy = math.ceil(math.sqrt(n / nz))
+    ax, ay, az = lx / nxy, ly / nxy, lz / nz
+    if min(ax, ay, az) <= D:
+        raise ValueError("lattice too tight for the grains")
+    rng = np.random.default_rng(seed)
+    sites = rng.choice(nxy * nxy * nz, size=n, replace=False)
+    ix, rest = np.divmod(sites, nxy * nz)
+    iy, iz = np.divmod(rest, nz)
+    jitter = 0.45 * (min(ax, ay, az) - D)
+    centre = np.stack([(ix + 0.5) * ax, (iy + 0.5) * ay, (iz + 0.5) * az], axis=1)
+    return centre + rng.uniform(-jitter, jitter, size=(n, 3))
+
+
+def write_lammps_data(path: Path, pos: np.ndarray, size: tuple[float, float, float]) -> None:
+    n = len(pos)
+    lx, ly, lz = size
+    head = (
+        "sedlab scaling benchmark grains\n\n"
+        f"{n} atoms\n1 atom types\n\n"
+        f"0 {lx:.10g} xlo xhi\n0 {ly:.10g} ylo yhi\n0 {lz:.10g} zlo zhi\n\n"
+        "Atoms # sphere\n\n"
+    )
+    table = np.column_stack(
+        [np.arange(1, n + 1), np.ones(n), np.full(n, D), np.full(n, RHO_S), pos[:, 0], pos[:, 1]]
+    )
+    with path.open("w") as f:
+        f.write(head)
+        np.savetxt(
+            f,
+            np.column_stack([table, pos[:, 2]]),
+            fmt=["%d", "%d", "%.6g", "%.6g", "%.10g", "%.10g", "%.10g"],
+        )
+
+
+def mpirun(ranks: int) -> list[str]:
+    cmd = ["mpirun", "-np", str(ranks)]
+    if ranks > os.cpu_count() or ranks > 2:
+        cmd.insert(1, "--oversubscribe")
+    return cmd
+
+
+def lammps_binary() -> str | None:
+    for name in ("lmp", "lmp_mpi", "lmp_serial"):
+        if shutil.which(name):
+            return name
+    return None
+
+
+LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+SECTION_RE = re.compile(r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|\s*([0-9.eE+-]+)\s*\|")
+SECTION_AVG_RE = re.compile(
+    r"^(Pair|Neigh|Comm|Output|Modify|Other)\s*\|\s*[0-9.eE+-]+\s*\|\s*([0-9.eE+-]+)\s*\|"
+)
+
+
+def parse_lammps(text: str) -> tuple[float, int, int, int, dict[str, float]]:
+    m = LOOP_RE.search(text)
+    if not m:
+        raise RuntimeError("no 'Loop time' line in the LAMMPS output")
+    sections: dict[str, float] = {}
+    for line in text[m.end() :].splitlines():
+        s = SECTION_AVG_RE.match(line.strip()) or SECTION_RE.match(line.strip())
+        if s:
+            sections[s.group(1)] = float(s.group(2))
+    return float(m.group(1)), int(m.group(2)), int(m.group(3)), int(m.group(4)), sections
+
+
+def run_lammps(
+    lmp: str, data: Path, n: int, steps: int, ranks: int, log: list[str], repeats: int, drag: str
+) -> Result:
+    """drag: viscous (the main comparison), linear or sn (see bench/lammps/drag_*.in)."""
+    res = Result("lammps", LAMMPS_DRAGS[drag], "neighbor-bin", ranks, n, steps)
+    variables = {
+        "datafile": str(data),
+        "dragfile": str(DECK.parent / f"drag_{drag}.in"),
+        "gamma": f"{GAMMA_LINEAR:.6g}",
+        "uflow": f"{U_MEAN:.6g}",
+        "steps": steps,
+        "dt": DT,
+        "d": D,
+        "kn": KN,
+        "gn": f"{GAMMA_N:.6g}",
+        "geff": f"{G * (1 - RHO_F / RHO_S):.6g}",
+        "ustar": USTAR,
+        "ks": KS,
+        "depth": DEPTH,
+        "rhof": RHO_F,
+        "mu": MU,
+        "cl": CL,
+        "skin": 0.2 * D,
+    }
+    cmd = mpirun(ranks) + [lmp, "-nocite", "-log", "none", "-in", str(DECK)]
+    for k, v in variables.items():
+        cmd += ["-var", k, str(v)]
+    sections_all: list[dict[str, float]] = []
+    for _ in range(repeats):
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, env={**os.environ, **MPI_ENV}, timeout=600
+        )
+        log.append(
+            f"### {res.mode} N={n} ranks={ranks} steps={steps}\n$ {' '.join(cmd)}\n{proc.stdout}"
+        )
+        if proc.returncode != 0:
+            res.status = f"failed: LAMMPS exit {proc.returncode}: {proc.stderr.strip()[-300:]}"
+            return res
+        loop, procs, nsteps, atoms, sections = parse_lammps(proc.stdout)
+        if (procs, nsteps, atoms) != (ranks, steps, n):
+            res.status = f"failed: LAMMPS ran {procs} procs, {nsteps} steps, {atoms} atoms"
+            return res
+        res.walls.append(loop)
+        sections_all.append(sections)
+    pick = res.walls.index(statistics.median_low(res.walls))
+    res.wall_seconds = res.walls[pick]
+    sec = sections_all[pick]
+    res.communication_seconds = sec.get("Comm")
+    res.compute_seconds = sum(sec.get(k, 0.0) for k in ("Pair", "Neigh", "Modify", "Other"))
+    res.repeats = repeats
+    return res
+
+
+# ----------------------------------------------------------------------------------------------
+# sedsim
+
+
+def sedsim_schema() -> dict[str, dict]:
+    """Flattened parameter table of the engine: {"a.b": {"enum": [...], ...}}."""
+    out = subprocess.run([str(SEDSIM), "--schema"], capture_output=True, text=True, check=True)
+    flat: dict[str, dict] = {}
+
+    def walk(node: dict, prefix: str) -> None:
+        for key, sub in node.get("properties", {}).items():
+            path = f"{prefix}{key}"
+            if sub.get("type") == "object" and "properties" in sub:
+                walk(sub, path + ".")
+            else:
+                flat[path] = sub
+
+    walk(json.loads(out.stdout), "")
+    return flat
+
+
+def sedsim_overrides(n: int, steps: int, mode: str, collisions: str, search: str) -> dict[str, str]:
+    lx, ly, lz = box(n)
+    duration = steps * DT
+    over = {
+        "particles.count": str(n),
+        "particles.diameter": str(D),
+        "particles.density": str(RHO_S),
+        "initial.placement": "random",
+        "initial.seed": str(SEED),
+        "initial.velocity": "[0,0,0]",
+        "collisions.model": collisions,
+        "bed.kind": "rough",
+        "bed.restitution": str(RESTITUTION),
+        "parallel.mode": mode,
+        "domain.size": f"[{lx:.10g},{ly:.10g},{lz:.10g}]",
+        "domain.top": "open",
+        "fluid.profile": "log",
+        "fluid.shear_velocity": str(USTAR),
+        "fluid.roughness": str(KS),
+        "fluid.depth": str(DEPTH),
+        "forces.drag": "schiller-naumann",
+        "forces.lift": "true",
+        "forces.lift_coefficient": str(CL),
+        "time.dt": str(DT),
+        "time.duration": f"{duration:.10g}",
+        "time.integrator": "nsv",
+        "output.interval": f"{duration:.10g}",
+        "output.progress": "0",
+    }
+    if collisions != "none":
+        over["collisions.restitution"] = str(RESTITUTION)
+        over["collisions.search"] = search
+    return over
+
+
+def missing_keys(schema: dict[str, dict], over: dict[str, str]) -> list[str]:
+    missing = []
+    for key, value in over.items():
+        if key not in schema:
+            missing.append(key)
+        elif "enum" in schema[key] and value not in [str(e) for e in schema[key]["enum"]]:
+            missing.append(f"{key}={value}")
+    return missing
+
+
+def run_sedsim(
+    schema: dict[str, dict],
+    n: int,
+    steps: int,
+    ranks: int,
+    mode: str,
+    collisions: str,
+    search: str,
+    tmp: Path,
+    repeats: int,
+) -> Result:
+    label_mode = "free-stream" if collisions == "none" else mode
+    res = Result("sedsim", label_mode, search if collisions != "none" else "none", ranks, n, steps)
+    over = sedsim_overrides(n, steps, mode, collisions, search)
+    missing = missing_keys(schema, over)
+    if missing:
+        res.status = "not available: engine lacks " + ", ".join(missing)
+        return res
+    args = [f"{k}={v}" for k, v in over.items()]
+    check = subprocess.run([str(SEDSIM), "--check", *args], capture_output=True, text=True)
+    if check.returncode != 0:
+        res.status = "not available: " + " ".join(check.stderr.split())[:300]
+        return res
+    computes, comms = [], []
+    for rep in range(repeats):
+        outdir = tmp / f"sedsim-{label_mode}-{search}-{ranks}-{n}-{rep}"
+        cmd = mpirun(ranks) + [str(SEDSIM), *args, "-o", str(outdir)]
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, env={**os.environ, **MPI_ENV}, timeout=600
+        )
+        if proc.returncode != 0:
+            res.status = f"failed: exit {proc.returncode}: " + " ".join(proc.stderr.split())[-300:]
+            return res
+        timing = json.loads((outdir / "timing.json").read_text())
+        if int(timing["particles"]) != n or int(timing["steps"]) != steps:
+            res.status = f"failed: timing.json has {timing['particles']} grains, {timing['steps']}"
+            return res
+        if int(timing["ranks"]) != ranks:
+            res.status = f"failed: timing.json says {timing['ranks']} ranks"
+            return res
+        res.walls.append(float(timing["wall_seconds"]))
+        per_rank = timing.get("per_rank", [])
+        computes.append(max((r.get("compute_seconds", 0.0) for r in per_rank), default=None))
+        comms.append(max((r.get("communication_seconds", 0.0) for r in per_rank), default=None))
+        shutil.rmtree(outdir, ignore_errors=True)
+    pick = res.walls.index(statistics.median_low(res.walls))
+    res.wall_seconds = res.walls[pick]
+    res.compute_seconds = computes[pick]
+    res.communication_seconds = comms[pick]
+    res.repeats = repeats
+    return res
+
+
+# ----------------------------------------------------------------------------------------------
+# Output
+
+
+def fmt(x: float | None, spec: str = ".3g") -> str:
+    return "not available" if x is None else format(x, spec)
+
+
+def write_csv(results: list[Result], path: Path) -> None:
+    cols = [
+        "code",
+        "mode",
+        "search",
+        "ranks",
+        "N",
+        "steps",
+        "repeats",
+        "wall_seconds",
+        "ns_per_particle_step",
+        "ns_per_particle_step_per_core",
+        "compute_seconds",
+        "communication_seconds",
+        "status",
+    ]
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in results:
+            w.writerow(
+                [
+                    r.code,
+                    r.mode,
+                    r.search,
+                    r.ranks,
+                    r.n,
+                    r.steps,
+                    r.repeats,
+                    "" if r.wall_seconds is None else f"{r.wall_seconds:.6g}",
+                    "" if r.ns is None else f"{r.ns:.4g}",
+                    "" if r.ns is None else f"{r.ns * r.ranks:.4g}",
+                    "" if r.compute_seconds is None else f"{r.compute_seconds:.6g}",
+                    "" if r.communication_seconds is None else f"{r.communication_seconds:.6g}",
+                    r.status,
+                ]
+            )
+
+
+def find(
+    results: list[Result], code: str, mode: str, ranks: int, n: int, search: str | None = None
+) -> Result | None:
+    for r in results:
+        if (r.code, r.mode, r.ranks, r.n) == (code, mode, ranks, n) and (
+            search is None or r.search == search
+        ):
+            return r
+    return None
+
+
+def ns_of(r: Result | None) -> float | None:
+    return None if r is None else r.ns
+
+
+def targets(results: list[Result], sizes: list[int]) -> list[tuple[str, str, str]]:
+    """(target, measured, verdict) rows."""
+    rows = []
+    big = [n for n in (100_000, 1_000_000) if n in sizes]
+    for mode in ("replicated", "domain"):
+        vals = {n: ns_of(find(results, "sedsim", mode, 1, n, "cells")) for n in big}
+        if not big:
+            verdict, meas = "not measured (--quick)", "-"
+        elif any(v is None for v in vals.values()):
+            verdict = "not available"
+            meas = ", ".join(f"N={n:.0e}: {fmt(v)}" for n, v in vals.items())
+        else:
+            verdict = "holds" if all(v <= 8.0 for v in vals.values()) else "does not hold"
+            meas = ", ".join(f"N={n:.0e}: {v:.3g} ns" for n, v in vals.items())
+        rows.append((f"full scene <= 8 ns/particle-step/core, 1 rank, {mode}", meas, verdict))
+    for mode in ("replicated", "domain"):
+        lo, hi = 10_000, 1_000_000
+        if lo not in sizes or hi not in sizes:
+            rows.append(
+                (f"cost within x1.3 from N=1e4 to 1e6 ({mode}, 1 rank)", "-", "not measured")
+            )
+            continue
+        vals = [ns_of(find(results, "sedsim", mode, 1, n, "cells")) for n in sizes if lo <= n <= hi]
+        if any(v is None for v in vals):
+            rows.append(
+                (f"cost within x1.3 from N=1e4 to 1e6 ({mode}, 1 rank)", "-", "not available")
+            )
+            continue
+        spread = max(vals) / min(vals)
+        rows.append(
+            (
+                f"cost within x1.3 from N=1e4 to 1e6 ({mode}, 1 rank)",
+                f"max/min = {spread:.2f}",
+                "holds" if spread <= 1.3 else "does not hold",
+            )
+        )
+    for n in big:
+        one = find(results, "sedsim", "domain", 1, n, "cells")
+        two = find(results, "sedsim", "domain", 2, n, "cells")
+        name = f"domain mode 2 ranks >= 1.7x faster than 1 rank, N={n:.0e}"
+        if one is None or two is None or one.wall_seconds is None or two.wall_seconds is None:
+            rows.append((name, "-", "not available"))
+        else:
+            s = one.wall_seconds / two.wall_seconds
+            rows.append((name, f"speed-up {s:.2f}x", "holds" if s >= 1.7 else "does not hold"))
+    ap = [r for r in results if r.search == "all-pairs" and r.ns is not None]
+    if len(ap) >= 2:
+        ap.sort(key=lambda r: r.n)
+        slope = math.log(ap[-1].ns / ap[0].ns) / math.log(ap[-1].n / ap[0].n)
+        rows.append(
+            (
+                "all-pairs shows O(N^2) growth (ns/particle-step ~ N^1)",
+                f"ns/particle-step grows as N^{slope:.2f} from N={ap[0].n} to {ap[-1].n}",
+                "shown" if slope > 0.7 else "not shown",
+            )
+        )
+    else:
+        rows.append(("all-pairs shows O(N^2) growth", "-", "not available"))
+    return rows
+
+
+def machine_line() -> str:
+    model = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
+
+
+def write_md(
+    results: list[Result], sizes: list[int], path: Path, quick: bool, elapsed: float
+) -> None:
+    lines = [
+        "# Scaling: nanoseconds per particle-step, sedsim against LAMMPS",
+        "",
+        "Generated by `.venv/bin/python bench/scaling.py" + (" --quick" if quick else "") + "` "
+        f"in {elapsed:.0f} s on {machine_line()}.",
+        "",
+        "Scene: grains of d = 0.5 mm, quartz (2650 kg/m^3) in water, box Lx = Ly, Lz = 20 d, "
+        "periodic in x and y, bed at z = 0, 5 % solids (Lx Ly Lz = N (pi/6) d^3 / 0.05); "
+        f"log-law flow u* = {USTAR} m/s, k_s = {KS} m, depth {DEPTH} m; Schiller-Naumann drag, "
+        f"shear lift (CL = {CL}), buoyant weight, grain-grain and bed restitution {RESTITUTION}. "
+        f"dt = {DT:g} s.",
+        "",
+        "- sedsim: `time.integrator=nsv` (the lesson's one-evaluation update), hard-sphere "
+        "collisions with the cell search unless noted, `bed.kind=rough`, random placement "
+        "(`initial.placement=random`), grains start at rest, output only the first and last "
+        "frames. Wall time is the engine's `timing.json` `wall_seconds` (the step loop only); "
+        "compute/communication are the largest over the ranks.",
+        "- LAMMPS (deck `bench/lammps/in.sediment`): `atom_style sphere`, `pair_style gran/hooke` "
+        f"(Kn = {KN} N/m, damping for e = {RESTITUTION}, no friction; a contact lasts about 13 "
+        "steps), `fix wall/gran` at the bed, `fix gravity` with the buoyant g, `fix nve/sphere`. "
+        "Grains start at rest on random sites of a jittered lattice filling the same box. Three "
+        "drag decks: `lammps` (drag_viscous.in, the main comparison): `fix viscous` with "
+        f"gamma = 3 pi mu d (1 + 0.15 Re^0.687) at Re = {RE_LINEAR:g} ({GAMMA_LINEAR:.3g} kg/s) "
+        f"plus a constant `fix addforce` gamma U toward the mean log-law speed U = {U_MEAN:.3g} "
+        "m/s, no lift; `lammps-linear` (drag_linear.in): the same linear drag toward the "
+        "log-law u(z) with the shear lift, through atom-style variables; `lammps-sn` "
+        "(drag_sn.in): Schiller-Naumann drag and lift toward u(z), through chains of atom-style "
+        "variables (the same physics as sedsim; only at small N, it is slow). Wall time is "
+        "LAMMPS' `Loop time`; compute = Pair + Neigh + Modify + Other, communication = Comm "
+        "(averages over the ranks).",
+        "- Same N, box and number of steps for sedsim and the main LAMMPS deck (the slower "
+        "LAMMPS decks run fewer steps, see the table). Steps per point: "
+        + ", ".join(f"N={n:.0e}: {steps_for(n, quick)}" for n in sizes)
+        + "; runs of N <= 1e4 are repeated "
+        + ("once" if quick else "3 times (median shown)")
+        + ". Because the step count falls with N, larger N covers a shorter simulated time "
+        "(the grains have settled less).",
+        "",
+        "## Results",
+        "",
+        "| code | mode | search | ranks | N | steps | wall s | ns/particle-step "
+        "| ns/particle-step x cores | compute s | comm s | status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r.code} | {r.mode} | {r.search} | {r.ranks} | {r.n} | {r.steps} | "
+            f"{fmt(r.wall_seconds)} | {fmt(r.ns)} | "
+            f"{fmt(None if r.ns is None else r.ns * r.ranks)} | {fmt(r.compute_seconds)} | "
+            f"{fmt(r.communication_seconds)} | {r.status} |"
+        )
+    lines += ["", "## LAMMPS / sedsim (ratio of ns per particle-step; > 1: sedsim faster)", ""]
+    lines += ["| N | ranks | LAMMPS deck | LAMMPS ns | sedsim replicated ns | ratio "]
+    lines[-1] += "| sedsim domain ns | ratio |"
+    lines += ["|---|---|---|---|---|---|---|---|"]
+    for deck in LAMMPS_DRAGS.values():
+        for ranks in (1, 2):
+            for n in sizes:
+                lam_r = find(results, "lammps", deck, ranks, n)
+                if lam_r is None:
+                    continue
+                lam = ns_of(lam_r)
+                rep = ns_of(find(results, "sedsim", "replicated", ranks, n, "cells"))
+                dom = ns_of(find(results, "sedsim", "domain", ranks, n, "cells"))
+                r1 = None if lam is None or rep is None else lam / rep
+                r2 = None if lam is None or dom is None else lam / dom
+                lines.append(
+                    f"| {n:.0e} | {ranks} | {deck} | {fmt(lam)} | {fmt(rep)} | {fmt(r1, '.2f')} "
+                    f"| {fmt(dom)} | {fmt(r2, '.2f')} |"
+                )
+    lines += [""]
+    for deck in LAMMPS_DRAGS.values():
+        vals = [ns_of(r) for r in results if r.mode == deck and r.ranks == 1]
+        vals = [v for v in vals if v is not None]
+        if vals:
+            lines.append(
+                f"- `{deck}` on one core: {min(vals):.3g} to {max(vals):.3g} ns per particle-step."
+            )
+    lines += [
+        "",
+        "The issue quotes about 30-45 ns per particle-step for a LAMMPS run of this kind on one "
+        "core; compare the `lammps` deck above. LAMMPS' atom-style variables (the decks that "
+        "follow the log law) cost far more than its granular pair and neighbour work.",
+    ]
+    lines += ["", "## Targets (measured, not asserted)", "", "| target | measured | verdict |"]
+    lines += ["|---|---|---|"]
+    for t, m, v in targets(results, sizes):
+        lines.append(f"| {t} | {m} | {v} |")
+    missing = sorted({r.status for r in results if r.status != "ok"})
+    if missing:
+        lines += ["", "## Rows without numbers", ""] + [f"- {s}" for s in missing]
+    lines += [
+        "",
+        "Figure: `bench/results/scaling.png` / `.svg`. Raw data: `bench/results/scaling.csv`; "
+        "LAMMPS output: `bench/results/lammps_runs.log`.",
+        "",
+        CAVEATS,
+    ]
+    path.write_text("\n".join(lines))
+
+
+def plot(results: list[Result], sizes: list[int], stem: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 7.5))
+    series: dict[str, list[Result]] = {}
+    for r in results:
+        if r.wall_seconds is not None:
+            series.setdefault(r.label, []).append(r)
+
+    def style_of(r: Result) -> dict:
+        dashed = "--" if r.ranks > 1 else "-"
+        if r.code == "lammps":
+            marker = {"lammps": "s", "lammps-linear": "D", "lammps-sn": "P"}[r.mode]
+            color = {"lammps": "k", "lammps-linear": "0.45", "lammps-sn": "tab:purple"}[r.mode]
+            return dict(color=color, marker=marker, ls=dashed)
+        if r.mode == "free-stream":
+            return dict(color="tab:green", marker="v", ls=":")
+        if r.search == "all-pairs":
+            return dict(color="tab:red", marker="x", ls="-")
+        color = "tab:blue" if r.mode == "replicated" else "tab:orange"
+        return dict(color=color, marker="o" if r.mode == "replicated" else "^", ls=dashed)
+
+    for label, rs in sorted(series.items()):
+        rs.sort(key=lambda r: r.n)
+        ax.loglog(
+            [r.n for r in rs],
+            [r.wall_seconds / r.steps for r in rs],
+            label=label,
+            **style_of(rs[0]),
+        )
+    nn = np.array([min(sizes), max(sizes)], dtype=float)
+    ax.loglog(nn, 10e-9 * nn, color="0.6", lw=0.8, label="10 ns x N (linear reference)")
+    if not any(r.code == "sedsim" and r.wall_seconds is not None for r in results):
+        ax.text(
+            0.02,
+            0.97,
+            "sedsim: not available (engine lacks the many-grain keys)",
+            transform=ax.transAxes,
+            va="top",
+            fontsize=9,
+            color="tab:red",
+        )
+    ax.set_xlabel("number of grains N")
+    ax.set_ylabel("wall time per step (s)")
+    ax.set_title("Cost per time step, full sediment scene")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+
+    any_ratio = False
+    for ranks, ls in ((1, "-"), (2, "--")):
+        for mode, color in (("replicated", "tab:blue"), ("domain", "tab:orange")):
+            xs, ys = [], []
+            for n in sizes:
+                lam = ns_of(find(results, "lammps", "lammps", ranks, n))
+                sed = ns_of(find(results, "sedsim", mode, ranks, n, "cells"))
+                if lam is not None and sed is not None:
+                    xs.append(n)
+                    ys.append(lam / sed)
+            if xs:
+                any_ratio = True
+                bx.loglog(
+                    xs,
+                    ys,
+                    ls=ls,
+                    marker="o",
+                    color=color,
+                    label=f"LAMMPS / sedsim {mode}, {ranks} rank{'s' if ranks > 1 else ''}",
+                )
+    bx.axhline(1.0, color="0.5", lw=0.8)
+    if not any_ratio:
+        bx.set_xscale("log")
+        bx.set_yscale("log")
+        bx.set_xlim(min(sizes) / 2, max(sizes) * 2)
+        bx.set_ylim(0.1, 10)
+        bx.text(0.5, 0.5, "sedsim not available:\nno ratio", transform=bx.transAxes, ha="center")
+    else:
+        bx.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    bx.set_xlabel("number of grains N")
+    bx.set_ylabel("LAMMPS / sedsim time per particle-step (-)")
+    bx.set_title("Speed ratio (> 1: sedsim faster)")
+    bx.grid(True, which="both", alpha=0.3)
+    fig.suptitle(f"sedlab scaling benchmark: d = 0.5 mm, 5 % solids, dt = {DT:g} s")
+    fig.tight_layout()
+    fig.savefig(stem.with_suffix(".png"), dpi=130)
+    fig.savefig(stem.with_suffix(".svg"))
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="N = 1e3 and 1e4 only, fewer steps")
+    opts = parser.parse_args()
+    quick: bool = opts.quick
+    sizes = [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]
+    allpairs = [1_000, 2_000] if quick else [1_000, 2_000, 4_000]
+    t0 = time.time()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    if not SEDSIM.exists():
+        subprocess.run(["make", "-C", str(ROOT / "engine")], check=True)
+    schema = sedsim_schema()
+    lmp = lammps_binary()
+    results: list[Result] = []
+    lammps_log: list[str] = []
+
+    def note(r: Result) -> None:
+        results.append(r)
+        print(
+            f"{r.label:44s} N={r.n:>8d} steps={r.steps:>5d} wall={fmt(r.wall_seconds):>13s} s "
+            f"ns/ps={fmt(r.ns):>13s}  {'' if r.status == 'ok' else r.status[:90]}",
+            flush=True,
+        )
+
+    with tempfile.TemporaryDirectory(prefix="sedlab-scaling-") as tmpname:
+        tmp = Path(tmpname)
+        for n in sizes:
+            steps = steps_for(n, quick)
+            reps = repeats_for(n, quick)
+            for mode in ("replicated", "domain"):
+                for ranks in (1, 2):
+                    note(
+                        run_sedsim(schema, n, steps, ranks, mode, "hard-sphere", "cells", tmp, reps)
+                    )
+            note(run_sedsim(schema, n, steps, 1, "replicated", "none", "cells", tmp, reps))
+            if lmp is None:
+                for ranks in (1, 2):
+                    r = Result("lammps", "lammps", "neighbor-bin", ranks, n, steps)
+                    r.status = "not available: no LAMMPS binary (lmp) on PATH"
+                    note(r)
+                continue
+            data = tmp / f"grains-{n}.data"
+            write_lammps_data(data, lattice_positions(n, box(n), SEED), box(n))
+            for ranks in (1, 2):
+                note(run_lammps(lmp, data, n, steps, ranks, lammps_log, reps, "viscous"))
+            # Atom-style variables cost LAMMPS far more per grain: fewer steps for these.
+            lin_steps = max(10, steps // 8)
+            for ranks in (1, 2):
+                note(run_lammps(lmp, data, n, lin_steps, ranks, lammps_log, 1, "linear"))
+            if n <= (1_000 if quick else 10_000):
+                sn_steps = max(10, round((2e5 if quick else 1e6) / n))
+                note(run_lammps(lmp, data, n, sn_steps, 1, lammps_log, 1, "sn"))
+            data.unlink()
+        for n in allpairs:
+            steps = min(steps_for(n, quick), max(5, round((2e7 if quick else 2e8) / (n * n / 2))))
+            note(
+                run_sedsim(
+                    schema,
+                    n,
+                    steps,
+                    1,
+                    "replicated",
+                    "hard-sphere",
+                    "all-pairs",
+                    tmp,
+                    repeats_for(n, quick),
+                )
+            )
+    elapsed = time.time() - t0
+    write_csv(results, RESULTS / "scaling.csv")
+    write_md(results, sizes, RESULTS / "scaling.md", quick, elapsed)
+    plot(results, sizes, RESULTS / "scaling")
+    (RESULTS / "lammps_runs.log").write_text("\n".join(lammps_log))
+    print(f"wrote {RESULTS}/scaling.csv, scaling.md, scaling.png, scaling.svg, lammps_runs.log")
+    print(f"total {elapsed:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
