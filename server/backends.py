@@ -46,27 +46,28 @@ class Backend(Protocol):
 
 
 class LocalExecution:
+    """mpirun started in a session of its own: Open MPI gives each rank its own process group,
+    but every rank stays in mpirun's session, so the session is what is signalled."""
+
     def __init__(self, proc: subprocess.Popen[str]) -> None:
         self.proc = proc
-        self.handle = proc.pid  # start_new_session: the pid is the process group id
+        self.handle = proc.pid  # start_new_session: the pid is the session id
 
     def stdout_lines(self) -> Iterator[str]:
         assert self.proc.stdout is not None
         yield from self.proc.stdout
 
     def wait(self) -> int:
-        return self.proc.wait()
+        code = self.proc.wait()
+        self.proc.stdout and self.proc.stdout.close()
+        return code
 
     def stop(self, grace_seconds: float) -> None:
-        """SIGTERM to the whole group now, SIGKILL if it is still there after the grace period."""
-        _kill_group(self.handle, signal.SIGTERM)
-        timer = threading.Timer(grace_seconds, self._kill_if_alive)
+        """SIGTERM to mpirun and every rank now, SIGKILL to those left after the grace period."""
+        signal_session(self.handle, signal.SIGTERM)
+        timer = threading.Timer(grace_seconds, signal_session, args=(self.handle, signal.SIGKILL))
         timer.daemon = True
         timer.start()
-
-    def _kill_if_alive(self) -> None:
-        if self.proc.poll() is None:
-            _kill_group(self.handle, signal.SIGKILL)
 
 
 class LocalBackend:
@@ -107,29 +108,30 @@ class LocalBackend:
         return LocalExecution(proc)
 
     def reclaim(self, handle: int, folder: RunDir) -> None:
-        if _group_runs_in(handle, folder.out):
-            _kill_group(handle, signal.SIGKILL)
+        members = session_members(handle)
+        if any(str(folder.out) in cmdline for _, cmdline in members):  # pids get reused
+            signal_session(handle, signal.SIGKILL)
 
 
-def _kill_group(pgid: int, sig: signal.Signals) -> None:
-    try:
-        os.killpg(pgid, sig)
-    except (ProcessLookupError, PermissionError):
-        pass
-
-
-def _group_runs_in(pgid: int, out: Path) -> bool:
-    """Whether a live process of group `pgid` was started on this run's folder (pids get reused)."""
+def session_members(sid: int) -> list[tuple[int, str]]:
+    """(pid, command line) of the live processes of a session; zombies are left out."""
+    out = []
     for proc in Path("/proc").iterdir():
         if not proc.name.isdigit():
             continue
         try:
-            stat = (proc / "stat").read_text()
-            pgrp = int(stat.rsplit(")", 1)[1].split()[2])
-            if pgrp == pgid and str(out) in (proc / "cmdline").read_bytes().decode(
-                errors="replace"
-            ):
-                return True
+            fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+            if fields[0] != "Z" and int(fields[3]) == sid:
+                cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ")
+                out.append((int(proc.name), cmdline.decode(errors="replace")))
         except (OSError, ValueError, IndexError):
             continue
-    return False
+    return out
+
+
+def signal_session(sid: int, sig: signal.Signals) -> None:
+    for pid, _ in session_members(sid):
+        try:
+            os.kill(pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
