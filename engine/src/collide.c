@@ -46,9 +46,11 @@ double soft_contact_time(const Collider *c, double smallest_mass)
     return M_PI / sqrt(c->stiffness / reduced * (1.0 - z * z));
 }
 
+/* Nearest periodic image of a separation; positions are kept in [0, L), so |dx| < L. The
+ * test is symmetric: dx and -dx map to exactly opposite values. */
 static inline double min_image(double dx, double length)
 {
-    return dx - length * nearbyint(dx / length);
+    return dx > 0.5 * length ? dx - length : dx < -0.5 * length ? dx + length : dx;
 }
 
 /* Velocity change of grain a from its contact with grain b, or 0 when they do not touch.
@@ -56,6 +58,12 @@ static inline double min_image(double dx, double length)
 static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t b, double dv[3],
                             double *overlap)
 {
+    /* quick rejection from a's side (symmetric in a and b, so both sides agree) */
+    double qx = g->x[b] - g->x[a], qy = g->y[b] - g->y[a], qz = g->z[b] - g->z[a];
+    if (c->periodic_x) qx = min_image(qx, c->length[0]);
+    qy = min_image(qy, c->length[1]);
+    double qreach = g->radius[a] + g->radius[b];
+    if (qx * qx + qy * qy + qz * qz >= qreach * qreach) return 0;
     size_t lo = g->id[a] < g->id[b] ? a : b, hi = lo == a ? b : a;
     double dx = g->x[hi] - g->x[lo], dy = g->y[hi] - g->y[lo], dz = g->z[hi] - g->z[lo];
     if (c->periodic_x) dx = min_image(dx, c->length[0]);
@@ -185,7 +193,11 @@ void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi)
     if (c->search == SEARCH_CELLS) build_cells(c, g, x_lo, x_hi);
     long contacts = 0;
     double max_overlap = 0.0;
-    for (size_t i = 0; i < g->n_own; i++) {
+    /* visit grains cell by cell, so that neighbouring grains' cells are still in cache */
+    const bool by_cell = c->search == SEARCH_CELLS;
+    for (size_t q = 0; q < g->n; q++) {
+        size_t i = by_cell ? c->sorted[q] : q;
+        if (i >= g->n_own) continue; /* a halo copy: its owner computes it */
         Contact list[MAX_CONTACTS];
         int n = 0;
         if (c->search == SEARCH_ALL_PAIRS) {
@@ -222,4 +234,10 @@ void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi)
     for (size_t i = 0; i < g->n_own; i++) g->vx[i] += c->dvx[i], g->vy[i] += c->dvy[i], g->vz[i] += c->dvz[i];
     c->contacts = contacts / 2;
     c->max_overlap = max_overlap;
+}
+
+void collider_sort_grains(const Collider *c, Grains *g)
+{
+    if (c->model == COLLIDE_NONE || c->search != SEARCH_CELLS || !c->sorted) return;
+    grains_reorder(g, c->sorted, g->n);
 }

@@ -45,4 +45,8 @@ double soft_contact_time(const Collider *c, double smallest_mass);
  * partners. x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). */
 void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi);
 
+/* Stores the own grains in the order of the cells of the last collide_grains (cells search
+ * only), so that neighbours sit together in memory. Drops the halo copies. */
+void collider_sort_grains(const Collider *c, Grains *g);
+
 #endif

@@ -57,3 +57,20 @@ void grains_free(Grains *g)
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) free(*fields[k].ptr);
     memset(g, 0, sizeof *g);
 }
+
+void grains_reorder(Grains *g, const size_t *order, size_t n)
+{
+    size_t n_own = g->n_own;
+    char *scratch = malloc(n_own * sizeof(double));
+    if (!scratch) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
+    Field fields[] = {GRAIN_FIELDS(g)};
+    for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
+        const char *base = *fields[k].ptr;
+        size_t size = fields[k].size, to = 0;
+        for (size_t q = 0; q < n; q++)
+            if (order[q] < n_own) memcpy(scratch + size * to++, base + size * order[q], size);
+        memcpy(*fields[k].ptr, scratch, n_own * size);
+    }
+    free(scratch);
+    g->n = n_own;
+}

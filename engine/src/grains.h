@@ -32,6 +32,9 @@ typedef struct Grains {
 void grains_alloc(Grains *g, size_t n);
 /* Makes room for at least `capacity` grains, keeping the first g->n. */
 void grains_reserve(Grains *g, size_t capacity);
+/* Reorders the own grains 0..n_own-1 into the order they appear in `order` (a list of n
+ * indices that may also name halo grains, which are skipped). Halo copies are dropped. */
+void grains_reorder(Grains *g, const size_t *order, size_t n);
 /* Copies grain `from` over grain `to` (every field). */
 void grains_copy(Grains *g, size_t to, size_t from);
 void grains_free(Grains *g);

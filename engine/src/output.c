@@ -17,6 +17,7 @@ struct Output {
     double length[3];
     int csv;
     double *buffer; /* n x 3 */
+    size_t *index_of; /* grain index of each id: frames are written in id order */
 };
 
 static const char *const run_files[] = {"particles.h5", "timing.json", "csv", NULL};
@@ -104,6 +105,7 @@ Output *output_open(const char *dir, const Scene *s, const char *scene_json,
     o->csv = s->output_csv;
     memcpy(o->length, s->domain_size, sizeof o->length);
     o->buffer = malloc(sizeof(double) * 3 * (g->n ? g->n : 1));
+    o->index_of = malloc(sizeof(size_t) * (g->n ? g->n : 1));
 
     char path[4200];
     snprintf(path, sizeof path, "%s/particles.h5", dir);
@@ -112,6 +114,7 @@ Output *output_open(const char *dir, const Scene *s, const char *scene_json,
     if (o->file < 0) {
         fprintf(stderr, "sedsim: cannot create '%s'\n", path);
         free(o->buffer);
+        free(o->index_of);
         free(o);
         return NULL;
     }
@@ -168,16 +171,19 @@ static int append(hid_t ds, hid_t type, int rank, long frame, size_t n, const vo
 
 static int write_csv(const Output *o, const Grains *g)
 {
+    const size_t *at = o->index_of;
     char path[4200];
     snprintf(path, sizeof path, "%s/csv/trajectory.%ld.csv", o->dir, o->frames);
     FILE *f = fopen(path, "w");
     if (!f) return -1;
     fprintf(f, "x,y,z,vx,vy,vz,id,diameter\n");
-    for (size_t i = 0; i < g->n; i++)
+    for (size_t k = 0; k < g->n; k++) {
+        size_t i = at[k];
         fprintf(f, "%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%.9g\n",
                 grains_unwrapped(g->x[i], g->image_x[i], o->length[0]),
                 grains_unwrapped(g->y[i], g->image_y[i], o->length[1]), g->z[i], g->vx[i],
                 g->vy[i], g->vz[i], (long long)g->id[i], g->diameter[i]);
+    }
     return fclose(f) == 0 ? 0 : -1;
 }
 
@@ -186,16 +192,20 @@ int output_frame(Output *o, const Grains *g, long step, double t)
     int64_t step64 = step;
     int err = append(o->time, H5T_NATIVE_DOUBLE, 1, o->frames, 1, &t);
     err |= append(o->step, H5T_NATIVE_INT64, 1, o->frames, 1, &step64);
-    for (size_t i = 0; i < g->n; i++) {
-        o->buffer[3 * i + 0] = grains_unwrapped(g->x[i], g->image_x[i], o->length[0]);
-        o->buffer[3 * i + 1] = grains_unwrapped(g->y[i], g->image_y[i], o->length[1]);
-        o->buffer[3 * i + 2] = g->z[i];
+    /* grains may be stored in any order (sorted by cell); rows are written by id */
+    for (size_t i = 0; i < g->n; i++) o->index_of[g->id[i]] = i;
+    for (size_t k = 0; k < g->n; k++) {
+        size_t i = o->index_of[k];
+        o->buffer[3 * k + 0] = grains_unwrapped(g->x[i], g->image_x[i], o->length[0]);
+        o->buffer[3 * k + 1] = grains_unwrapped(g->y[i], g->image_y[i], o->length[1]);
+        o->buffer[3 * k + 2] = g->z[i];
     }
     err |= append(o->position, H5T_NATIVE_DOUBLE, 3, o->frames, g->n, o->buffer);
-    for (size_t i = 0; i < g->n; i++) {
-        o->buffer[3 * i + 0] = g->vx[i];
-        o->buffer[3 * i + 1] = g->vy[i];
-        o->buffer[3 * i + 2] = g->vz[i];
+    for (size_t k = 0; k < g->n; k++) {
+        size_t i = o->index_of[k];
+        o->buffer[3 * k + 0] = g->vx[i];
+        o->buffer[3 * k + 1] = g->vy[i];
+        o->buffer[3 * k + 2] = g->vz[i];
     }
     err |= append(o->velocity, H5T_NATIVE_DOUBLE, 3, o->frames, g->n, o->buffer);
     if (!err && o->csv) err = write_csv(o, g);
@@ -216,6 +226,7 @@ void output_close(Output *o)
         if (ids[k] > 0) H5Dclose(ids[k]);
     if (o->file > 0) H5Fclose(o->file);
     free(o->buffer);
+    free(o->index_of);
     free(o);
 }
 

@@ -242,6 +242,12 @@ static int run_steps(Run *r)
     for (long step = 1; step <= r->steps; step++) {
         double t0 = wall_now();
         if (collide) collide_grains(&r->collider, g, x_lo, x_hi);
+        /* now and then, store grains in cell order: neighbours then share cache lines. Every
+         * rank holding a grain set sorts it alike, so shares and results stay the same. */
+        if (collide && step % 25 == 1 && !(r->domain && r->collider.model != COLLIDE_NONE)) {
+            collider_sort_grains(&r->collider, g);
+            par_share(g->n, par_rank(), &r->lo, &r->hi);
+        }
         timer_add(T_COLLIDE, t0);
 
         t0 = wall_now();
