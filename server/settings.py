@@ -27,7 +27,8 @@ class Settings(BaseSettings):
     # Separate mpirun jobs would each bind rank 0 to core 0; the runner shares out cores itself.
     mpirun_args: list[str] = ["--bind-to", "none"]
     backend: Literal["local"] = "local"
-    cores: int = Field(default_factory=lambda: os.cpu_count() or 1, ge=1)
+    # the cores this process may use (a container's cpuset, not the host's count)
+    cores: int = Field(default_factory=lambda: len(os.sched_getaffinity(0)), ge=1)
 
     max_ranks: int = Field(default=8, ge=1, le=1024)
     max_grains: int = Field(default=100_000, ge=1)

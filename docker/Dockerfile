@@ -1,0 +1,42 @@
+# sedlab in one image: `docker compose -f docker/compose.yaml up` (build context: the repo root).
+# The build stage installs with the same script as `make setup` (runtime profile: no browser, no
+# ParaView), then builds the engine; the runtime stage keeps only the shared libraries, the venv,
+# the engine binary and the service, and runs as a non-root user.
+
+FROM debian:bookworm-slim AS build
+ENV DEBIAN_FRONTEND=noninteractive \
+    SEDLAB_SETUP_PROFILE=runtime \
+    PYTHON=/usr/bin/python3
+WORKDIR /opt/sedlab
+COPY scripts/setup.sh scripts/setup.sh
+COPY requirements.txt requirements.txt
+RUN bash scripts/setup.sh && rm -rf /var/lib/apt/lists/*
+COPY engine engine
+RUN make -C engine && engine/build/sedsim --schema > /dev/null
+
+FROM debian:bookworm-slim AS runtime
+ENV DEBIAN_FRONTEND=noninteractive
+# What the engine and the venv link against at run time (sedsim: Open MPI, HDF5, cJSON).
+RUN apt-get update -qq \
+ && apt-get install -y -qq --no-install-recommends \
+      openmpi-bin libhdf5-103-1 libcjson1 python3 \
+ && rm -rf /var/lib/apt/lists/*
+RUN useradd --system --uid 10001 --create-home --home-dir /var/lib/sedlab sedlab \
+ && mkdir -p /var/lib/sedlab/var \
+ && chown -R sedlab:sedlab /var/lib/sedlab
+WORKDIR /opt/sedlab
+COPY --from=build /opt/sedlab/.venv .venv
+COPY --from=build /opt/sedlab/engine/build/sedsim engine/build/sedsim
+COPY server server
+COPY web web
+COPY exercises exercises
+ENV SEDLAB_HOST=0.0.0.0 \
+    SEDLAB_PORT=8000 \
+    SEDLAB_VAR_DIR=/var/lib/sedlab/var \
+    PYTHONUNBUFFERED=1
+USER sedlab
+VOLUME ["/var/lib/sedlab/var"]
+EXPOSE 8000
+HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
+  CMD ["/opt/sedlab/.venv/bin/python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/limits', timeout=3)"]
+CMD ["/opt/sedlab/.venv/bin/python", "-m", "server"]
