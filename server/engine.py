@@ -39,7 +39,9 @@ class ScenePlan:
         steps = max(1, math.ceil(float(scene["time"]["duration"]) / dt - 1e-9))
         interval = float(scene["output"]["interval"])
         every = 1 if interval <= 0 else max(1, round(interval / dt))
-        return cls(int(scene["particles"]["count"]), steps, steps // every + 1)
+        # a frame at step 0, one every `every` steps, and the last step's when it falls between
+        frames = steps // every + 1 + (1 if steps % every else 0)
+        return cls(int(scene["particles"]["count"]), steps, frames)
 
 
 def parse_error_lines(text: str) -> list[FieldError]:

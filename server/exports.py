@@ -207,13 +207,18 @@ def figure_writer(name: str, fmt: str) -> Callable[[RunDir, Path], None]:
 
 
 def caption(frames: Frames, shown: int) -> str:
-    p, t = frames.scene.get("particles", {}), frames.scene.get("time", {})
+    t = frames.scene.get("time", {})
     span = f"t = 0 to {frames.time[-1]:g} s" if len(frames.time) else "no frames"
     return (
-        f"{shown} of {len(frames.ids)} grain(s), d = {p.get('diameter', '?')} m, "
-        f"rho_s = {p.get('density', '?')} kg/m^3; {t.get('integrator', '?')} integrator, "
+        f"{shown} of {len(frames.ids)} grain(s), d = {_spread(frames.diameter)} m, "
+        f"rho_s = {_spread(frames.density)} kg/m^3; {t.get('integrator', '?')} integrator, "
         f"dt = {t.get('dt', '?')} s; {len(frames.time)} frames, {span}."
     )
+
+
+def _spread(values: np.ndarray) -> str:
+    lo, hi = float(values.min()), float(values.max())
+    return f"{lo:g}" if lo == hi else f"{lo:g} to {hi:g}"
 
 
 def _copy_of(path_of: Callable[[RunDir], Path], what: str) -> Callable[[RunDir], Path]:

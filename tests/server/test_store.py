@@ -1,0 +1,72 @@
+"""The SQLite job store: WAL mode, round trips, the per-student cap under concurrent inserts."""
+
+from __future__ import annotations
+
+import sqlite3
+import threading
+import time
+from pathlib import Path
+
+from server.models import RunStatus
+from server.store import Run, Store
+
+
+def run(i: int, owner: str = "ana", status: RunStatus = RunStatus.QUEUED) -> Run:
+    return Run(
+        id=f"{i:032x}",
+        owner=owner,
+        label=f"run {i}",
+        status=status,
+        ranks=1,
+        mode="replicated",
+        oversubscribe=False,
+        wall_seconds=60,
+        scene={"time": {"dt": 1e-5}},
+        created=time.time() + i * 1e-3,
+    )
+
+
+def test_wal_and_round_trip(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    with sqlite3.connect(tmp_path / "db.sqlite3") as db:
+        assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    store.add(run(1))
+    assert store.get(run(1).id).scene == {"time": {"dt": 1e-5}}
+    assert store.update(run(1).id, status=RunStatus.RUNNING, step=10, steps=100)
+    got = store.get(run(1).id)
+    assert got.status is RunStatus.RUNNING and got.progress == 0.1
+    assert not store.update(run(1).id, only_if=RunStatus.QUEUED, status=RunStatus.CANCELLED)
+    assert store.get("f" * 32) is None
+
+
+def test_lists_oldest_first_by_owner_and_state(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    for i, owner in enumerate(["ana", "ben", "ana"]):
+        store.add(run(i, owner))
+    assert [r.id for r in store.list(owner="ana")] == [run(0).id, run(2).id]
+    store.update(run(0).id, status=RunStatus.SUCCEEDED)
+    assert [r.id for r in store.list(status=RunStatus.QUEUED)] == [run(1).id, run(2).id]
+
+
+def test_cap_holds_under_concurrent_inserts(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    results: list[bool] = []
+    threads = [
+        threading.Thread(target=lambda i=i: results.append(store.add_if_under_cap(run(i), 3)))
+        for i in range(12)
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results.count(True) == 3
+    store.update(store.list()[0].id, status=RunStatus.SUCCEEDED)
+    assert store.add_if_under_cap(run(99), 3)
+    assert store.add_if_under_cap(run(100, owner="ben"), 3)
+
+
+def test_sessions(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    store.add_session("tok", "ana")
+    assert store.session_student("tok") == "ana"
+    assert store.session_student("other") is None
