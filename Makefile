@@ -30,8 +30,10 @@ format: setup
 	$(PY) -m ruff format .
 	$(PY) -m ruff check --fix .
 
+# Benchmarks write their results to bench/results/ (committed); they take several minutes.
 bench: setup build
 	$(PY) bench/work_precision.py
+	$(PY) bench/scaling.py
 
 clean:
 	$(MAKE) -C engine clean

@@ -241,25 +241,28 @@ static int run_steps(Run *r)
     if (write_frame(r, 0) != 0) return EXIT_OUTPUT;
     for (long step = 1; step <= r->steps; step++) {
         double t0 = wall_now();
-        if (collide) collide_grains(&r->collider, g, x_lo, x_hi);
-        /* now and then, store grains in cell order: neighbours then share cache lines. Every
-         * rank holding a grain set sorts it alike, so shares and results stay the same. */
-        if (collide && step % 25 == 1 && !(r->domain && r->collider.model != COLLIDE_NONE)) {
-            collider_sort_grains(&r->collider, g);
-            par_share(g->n, par_rank(), &r->lo, &r->hi);
+        if (collide) {
+            collide_grains(&r->collider, g, x_lo, x_hi);
+            /* now and then, store grains in cell order: neighbours then share cache lines.
+             * Every rank holding all grains sorts them alike, so shares and results stay. */
+            if (step % 25 == 1 && !r->domain) {
+                collider_sort_grains(&r->collider, g);
+                par_share(g->n, par_rank(), &r->lo, &r->hi);
+            }
+            timer_add(T_COLLIDE, t0);
+            t0 = wall_now();
         }
-        timer_add(T_COLLIDE, t0);
-
-        t0 = wall_now();
         size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
         AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
-        timer_add(T_ADVANCE, t0);
+        double now = wall_now();
+        timer_seconds[T_ADVANCE] += now - t0;
 
         /* checks: one reduction for the fastest grain and the first blown-up id */
-        t0 = wall_now();
         double check[2] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY};
-        par_max_doubles(check, 2);
-        timer_add(T_TRANSFER, t0);
+        if (par_size() > 1) {
+            par_max_doubles(check, 2);
+            timer_add(T_TRANSFER, now);
+        }
         if (check[1] > -INFINITY) {
             if (!r->domain) par_allgather_state(g);
             const Grains *all = all_grains(r);
