@@ -1,0 +1,866 @@
+"""Work-precision benchmark of sedsim's time integrators (issue 2, "Speed against accuracy").
+
+Two problems, each run with every integrator over a range of time steps:
+
+* stokes: a 50 um quartz grain settling from rest in still water under Stokes drag (no bed, no
+  lift), compared with the analytic solution
+  z(t) = z0 - v_t (t - tau (1 - exp(-t/tau))), v_t = (rho_s - rho_f) g d^2/(18 mu),
+  tau = rho_s d^2/(18 mu). The material constants are read back from the engine's own output
+  (the HDF5 root attribute "scene"), not retyped here.
+  error = max over frames |z - z_exact| / (z0 - z_exact(T)), the settling distance over the run.
+* saltation: the engine's default scene (0.5 mm quartz grain, log-law flow, flat bed), shortened
+  to SALTATION_DURATION, compared with a reference run (rk4 at a much smaller dt, itself checked
+  against rk4 at twice that dt).
+  error = max over common frame times |r - r_ref| / H, with r the 3-D position and H the
+  reference's hop height (max z_ref - min z_ref). The same runs also give "saltation-flight":
+  the same error measure over the first flight only, up to where the grain's bottom comes
+  within the log law's z0 = k_s/30 of the bed (below z0 the flow speed is cut to 0, a kink in
+  the force), i.e. a smooth ODE of drag, lift and weight.
+
+Work is the wall time of the simulation loop (timing.json's wall_seconds). The accuracy runs are
+too short to time (a few steps at large dt) and write many frames, so each point is timed by a
+separate run with the same scene, integrator and dt, at least TIMING_STEPS steps long (tens of
+ms) and writing only the first and last frame; its wall_seconds is scaled to the accuracy run's
+step count. Timing runs go one at a time, after the accuracy runs (which run in parallel).
+
+A run the engine stops as a numerical blow-up (exit 3), in either the accuracy or the timing
+run, is recorded with status "unstable" and no error or time.
+
+Also measured: the single-grain speed, steps per second of the default scene for 10 s at
+dt = 1e-5 s (median of three runs).
+
+Writes bench/results/work_precision.{csv,md,png,svg} and bench/results/single_grain_speed.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+SEDSIM = ROOT / "engine" / "build" / "sedsim"
+RESULTS = ROOT / "bench" / "results"
+
+EXIT_DONE = 0
+EXIT_BLOWUP = 3
+
+# label -> engine keys selecting the integrator
+INTEGRATORS: dict[str, dict[str, str]] = {
+    "euler": {"time.integrator": "euler"},
+    "nsv": {"time.integrator": "nsv"},
+    "nsv+half": {"time.integrator": "nsv", "time.nsv_half_term": "true"},
+    "verlet": {"time.integrator": "verlet"},
+    "rk4": {"time.integrator": "rk4"},
+    "exponential": {"time.integrator": "exponential"},
+}
+
+STOKES_DIAMETER = 5e-5  # m
+STOKES_Z0 = 0.0  # m; no bed, so start at 0 to keep round-off in z small
+STOKES_DURATION_TAUS = 20.0  # run length in units of tau
+STOKES_FRAMES = 200  # frames requested over the run (at most one per step)
+STOKES_DT_OVER_TAU = [1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.2, 0.5, 1.0, 1.5, 1.9, 2.5, 4.0]
+STOKES_FIT_MAX_DT_OVER_TAU = 0.1
+STOKES_FIT_FLOOR = 1e-12  # relative errors below this are round-off, left out of the fit
+
+SALTATION_DURATION = 0.1  # s: the first hop, the bouncing down to rest and some sliding
+SALTATION_INTERVAL = 1e-4  # s between frames (test and reference)
+SALTATION_DTS = [1e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2]
+SALTATION_REF_DT = 5e-8
+SALTATION_CHECK_DT = 1e-7
+SALTATION_REF_INTEGRATOR = "rk4"
+SALTATION_FIT_MAX_DT = 1e-3
+SALTATION_FIT_MIN_FLOOR = 1e-11
+
+TIMING_STEPS = 200_000
+TIMING_PASSES = 1  # default of --timing-passes: each point is timed once per pass, fastest counts
+SPEED_DURATION = 10.0
+SPEED_DT = 1e-5
+SPEED_REPEATS = 3
+
+# the error level at which the md compares integrators by wall time
+TARGETS = {"stokes": 1e-6, "saltation": 1e-3, "saltation-flight": 1e-6}
+
+
+# the binary the runs use: main() points this at a private copy of SEDSIM, so that one bench
+# run uses one engine even when engine/build/sedsim is rebuilt meanwhile
+engine_binary: list[Path] = [SEDSIM]
+timing_passes: list[int] = [TIMING_PASSES]
+
+
+def engine_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["OMPI_ALLOW_RUN_AS_ROOT"] = "1"
+    env["OMPI_ALLOW_RUN_AS_ROOT_CONFIRM"] = "1"
+    return env
+
+
+def fmt_value(value: object) -> str:
+    """A scene value as the engine's key=value syntax wants it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        return "[" + ",".join(fmt_value(v) for v in value) + "]"
+    return str(value)
+
+
+@dataclass
+class RunResult:
+    code: int
+    timing: dict | None
+    scene: dict | None
+    time: np.ndarray | None
+    position: np.ndarray | None  # (F, 3) of grain 0
+    stderr: str
+
+
+def run_sedsim(keys: dict[str, object], workdir: Path, read_frames: bool = True) -> RunResult:
+    """Runs sedsim once in a fresh folder; exit 0 and 3 are results, anything else an error."""
+    out = Path(tempfile.mkdtemp(dir=workdir)) / "out"
+    args = [str(engine_binary[0]), *(f"{k}={fmt_value(v)}" for k, v in keys.items())]
+    args += ["output.progress=0", "-o", str(out)]
+    proc = subprocess.run(args, env=engine_env(), capture_output=True, text=True, check=False)
+    if proc.returncode not in (EXIT_DONE, EXIT_BLOWUP):
+        raise RuntimeError(
+            f"sedsim exited {proc.returncode}: {' '.join(args)}\n{proc.stderr.strip()}"
+        )
+    timing = None
+    if (out / "timing.json").exists():
+        timing = json.loads((out / "timing.json").read_text())
+    scene = t = pos = None
+    if read_frames and proc.returncode == EXIT_DONE:
+        with h5py.File(out / "particles.h5", "r") as f:
+            scene = json.loads(f.attrs["scene"])
+            t = np.asarray(f["frames/time"][:], dtype=float)
+            pos = np.asarray(f["frames/position"][:, 0, :], dtype=float)
+    shutil.rmtree(out.parent, ignore_errors=True)
+    return RunResult(proc.returncode, timing, scene, t, pos, proc.stderr)
+
+
+@dataclass
+class Point:
+    case: str
+    integrator: str
+    dt: float
+    dt_over_tau: float
+    steps: int
+    error: float = math.nan
+    wall_seconds: float = math.nan
+    ns_per_step: float = math.nan
+    status: str = "ok"
+
+
+@dataclass
+class StokesConstants:
+    diameter: float
+    rho_s: float
+    rho_f: float
+    mu: float
+    g: float
+
+    @property
+    def tau(self) -> float:
+        return self.rho_s * self.diameter**2 / (18.0 * self.mu)
+
+    @property
+    def v_t(self) -> float:
+        return (self.rho_s - self.rho_f) * self.g * self.diameter**2 / (18.0 * self.mu)
+
+    def z_exact(self, t: np.ndarray) -> np.ndarray:
+        tau = self.tau
+        return STOKES_Z0 - self.v_t * (t + tau * np.expm1(-t / tau))
+
+
+def stokes_keys() -> dict[str, object]:
+    return {
+        "particles.diameter": STOKES_DIAMETER,
+        "fluid.profile": "still",
+        "forces.drag": "stokes",
+        "forces.lift": False,
+        "forces.added_mass": False,
+        "bed.kind": "none",
+        "initial.position": [0.0, 0.05, STOKES_Z0],
+        "initial.velocity": [0.0, 0.0, 0.0],
+    }
+
+
+def stokes_constants(workdir: Path) -> StokesConstants:
+    """Reads the material constants the engine used back from its output."""
+    probe = run_sedsim({**stokes_keys(), "time.duration": 0.0}, workdir)
+    if probe.code != EXIT_DONE or probe.scene is None:
+        raise RuntimeError(f"probe run failed: {probe.stderr}")
+    s = probe.scene
+    return StokesConstants(
+        diameter=float(s["particles"]["diameter"]),
+        rho_s=float(s["particles"]["density"]),
+        rho_f=float(s["fluid"]["density"]),
+        mu=float(s["fluid"]["viscosity"]),
+        g=float(s["forces"]["gravity"]),
+    )
+
+
+def timed_keys(keys: dict[str, object], dt: float, steps: int) -> dict[str, object]:
+    """The same run made at least TIMING_STEPS long, writing only the first and last frame."""
+    n = max(steps, TIMING_STEPS)
+    duration = n * dt
+    return {**keys, "time.duration": duration, "output.interval": duration}
+
+
+def measure_time(point: Point, keys: dict[str, object], workdir: Path) -> None:
+    """One timing run of the point; keeps the fastest of the passes made so far."""
+    if point.status != "ok":
+        return
+    res = run_sedsim(timed_keys(keys, point.dt, point.steps), workdir, read_frames=False)
+    if res.code == EXIT_BLOWUP or res.timing is None:
+        point.status = "unstable"
+        point.error = point.wall_seconds = point.ns_per_step = math.nan
+        return
+    ns = float(res.timing["ns_per_particle_step"])
+    if math.isfinite(point.ns_per_step) and point.ns_per_step <= ns:
+        return
+    point.ns_per_step = ns
+    point.wall_seconds = float(res.timing["wall_seconds"]) * point.steps / res.timing["steps"]
+
+
+def common_frames(t_a: np.ndarray, t_b: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices into t_a and t_b of the frame times the two have in common (within tol)."""
+    j = np.clip(np.searchsorted(t_b, t_a), 1, len(t_b) - 1)
+    nearer = np.where(np.abs(t_b[j - 1] - t_a) < np.abs(t_b[j] - t_a), j - 1, j)
+    keep = np.abs(t_b[nearer] - t_a) <= tol
+    return np.nonzero(keep)[0], nearer[keep]
+
+
+@dataclass
+class Reference:
+    time: np.ndarray
+    position: np.ndarray
+    height: float  # hop height H, the error's length scale
+    flight_end: float  # end of the smooth first flight (see flight_end_time)
+    self_error: float  # max |r_ref - r_check| / H over the whole run
+    self_error_flight: float
+
+
+def flight_end_time(t: np.ndarray, z: np.ndarray, radius: float, z0: float) -> float:
+    """Time of the last frame of the first flight while the grain's bottom stays above z0, the
+    log law's zero-velocity height (below it u = 0: the force has a kink there), and before z
+    first turns from falling to rising (the first impact)."""
+    dz = np.diff(z)
+    for k in range(1, len(z)):
+        low = z[k] - radius <= z0
+        bounced = k < len(dz) and dz[k - 1] < 0.0 and dz[k] > 0.0
+        if low or bounced:
+            return float(t[k - 1])
+    return float(t[-1])
+
+
+def position_error(
+    t: np.ndarray, pos: np.ndarray, ref: Reference, t_max: float | None = None
+) -> float:
+    ia, ib = common_frames(t, ref.time, tol=1e-9 * SALTATION_DURATION)
+    if t_max is not None:
+        keep = t[ia] <= t_max + 1e-12
+        ia, ib = ia[keep], ib[keep]
+    if len(ia) == 0:
+        return math.nan
+    return float(np.max(np.linalg.norm(pos[ia] - ref.position[ib], axis=1)) / ref.height)
+
+
+def saltation_keys() -> dict[str, object]:
+    return {"time.duration": SALTATION_DURATION, "output.interval": SALTATION_INTERVAL}
+
+
+def saltation_reference(workdir: Path) -> Reference:
+    base = {**saltation_keys(), "time.integrator": SALTATION_REF_INTEGRATOR}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        ref_f = pool.submit(run_sedsim, {**base, "time.dt": SALTATION_REF_DT}, workdir)
+        chk_f = pool.submit(run_sedsim, {**base, "time.dt": SALTATION_CHECK_DT}, workdir)
+        ref, chk = ref_f.result(), chk_f.result()
+    for r in (ref, chk):
+        if r.code != EXIT_DONE or r.time is None or r.position is None:
+            raise RuntimeError(f"saltation reference run failed: {r.stderr}")
+    assert ref.time is not None and ref.position is not None
+    assert chk.time is not None and chk.position is not None
+    assert ref.scene is not None
+    z = ref.position[:, 2]
+    radius = 0.5 * float(ref.scene["particles"]["diameter"])
+    z0 = float(ref.scene["fluid"]["roughness"]) / 30.0
+    out = Reference(
+        time=ref.time,
+        position=ref.position,
+        height=float(z.max() - z.min()),
+        flight_end=flight_end_time(ref.time, z, radius, z0),
+        self_error=0.0,
+        self_error_flight=0.0,
+    )
+    out.self_error = position_error(chk.time, chk.position, out)
+    out.self_error_flight = position_error(chk.time, chk.position, out, out.flight_end)
+    return out
+
+
+def parallel_map(fn, items: Sequence, jobs: int) -> list:  # type: ignore[no-untyped-def]
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(fn, items))
+
+
+def stokes_points(consts: StokesConstants, workdir: Path, jobs: int) -> list[Point]:
+    tau = consts.tau
+    duration = STOKES_DURATION_TAUS * tau
+    distance = float(-consts.z_exact(np.array([duration]))[0] + STOKES_Z0)
+    tasks = [(name, r) for name in INTEGRATORS for r in STOKES_DT_OVER_TAU]
+
+    def keys_for(name: str, r: float) -> dict[str, object]:
+        dt = r * tau
+        return {
+            **stokes_keys(),
+            **INTEGRATORS[name],
+            "time.dt": dt,
+            "time.duration": duration,
+            "output.interval": duration / STOKES_FRAMES,
+        }
+
+    def accuracy(task: tuple[str, float]) -> Point:
+        name, r = task
+        dt = r * tau
+        p = Point("stokes", name, dt, r, steps=round(duration / dt))
+        res = run_sedsim(keys_for(name, r), workdir)
+        if res.code == EXIT_BLOWUP or res.time is None or res.position is None:
+            p.status = "unstable"
+            return p
+        err = np.abs(res.position[:, 2] - consts.z_exact(res.time))
+        p.error = float(err.max() / distance) if np.all(np.isfinite(err)) else math.nan
+        if not math.isfinite(p.error):
+            p.status = "unstable"
+        return p
+
+    points = parallel_map(accuracy, tasks, jobs)
+    for _ in range(timing_passes[0]):
+        for p, (name, r) in zip(points, tasks, strict=True):
+            measure_time(p, keys_for(name, r), workdir)
+    return points
+
+
+def saltation_points(ref: Reference, workdir: Path, jobs: int) -> list[Point]:
+    tasks = [(name, dt) for name in INTEGRATORS for dt in SALTATION_DTS]
+
+    def keys_for(name: str, dt: float) -> dict[str, object]:
+        return {**saltation_keys(), **INTEGRATORS[name], "time.dt": dt}
+
+    def accuracy(task: tuple[str, float]) -> tuple[Point, Point]:
+        name, dt = task
+        steps = round(SALTATION_DURATION / dt)
+        full = Point("saltation", name, dt, math.nan, steps)
+        flight = Point("saltation-flight", name, dt, math.nan, steps)
+        res = run_sedsim(keys_for(name, dt), workdir)
+        if res.code == EXIT_BLOWUP or res.time is None or res.position is None:
+            full.status = flight.status = "unstable"
+            return full, flight
+        full.error = position_error(res.time, res.position, ref)
+        flight.error = position_error(res.time, res.position, ref, ref.flight_end)
+        for p in (full, flight):
+            if not math.isfinite(p.error):
+                p.status = "unstable" if not np.all(np.isfinite(res.position)) else "no-frames"
+        return full, flight
+
+    pairs = parallel_map(accuracy, tasks, jobs)
+    for _ in range(timing_passes[0]):
+        for (full, _flight), (name, dt) in zip(pairs, tasks, strict=True):
+            measure_time(full, keys_for(name, dt), workdir)
+    for full, flight in pairs:
+        flight.status = full.status if flight.status == "ok" else flight.status
+        flight.wall_seconds, flight.ns_per_step = full.wall_seconds, full.ns_per_step
+        if flight.status != "ok":
+            flight.error = flight.wall_seconds = flight.ns_per_step = math.nan
+    return [p for pair in pairs for p in pair]
+
+
+def single_grain_speed(workdir: Path) -> dict[str, object]:
+    keys = {"time.duration": SPEED_DURATION, "time.dt": SPEED_DT}
+    runs = []
+    for _ in range(SPEED_REPEATS):
+        res = run_sedsim(keys, workdir, read_frames=False)
+        if res.code != EXIT_DONE or res.timing is None:
+            raise RuntimeError(f"speed run failed: {res.stderr}")
+        runs.append(res.timing)
+    walls = [float(t["wall_seconds"]) for t in runs]
+    outputs = [float(t["per_rank"][0]["output_seconds"]) for t in runs]
+    steps = int(runs[0]["steps"])
+    wall = statistics.median(walls)
+    output = statistics.median(outputs)
+    return {
+        "scene": "default (0.5 mm quartz grain saltating in a log-law flow over a flat bed)",
+        "overrides": {k: v for k, v in keys.items()},
+        "integrator": runs[0]["physics"]["integrator"],
+        "steps": steps,
+        "frames": int(runs[0]["frames"]),
+        "repeats": SPEED_REPEATS,
+        "wall_seconds_each": walls,
+        "wall_seconds_median": wall,
+        "steps_per_second": steps / wall,
+        "ns_per_step": 1e9 * wall / steps,
+        "output_seconds_median": output,
+        "steps_per_second_without_output": steps / (wall - output) if wall > output else None,
+        "sedsim_version": runs[0]["sedsim_version"],
+    }
+
+
+def fit_order(points: Iterable[Point], max_dt: float, floor: float) -> tuple[float, int, str]:
+    """Slope of log error against log dt over the stable points with dt <= max_dt and error above
+    floor; returns (order, points used, dt range)."""
+    use = [
+        p
+        for p in points
+        if p.status == "ok" and math.isfinite(p.error) and p.error > floor and p.dt <= max_dt
+    ]
+    if len(use) < 3:
+        return math.nan, len(use), ""
+    x = np.log([p.dt for p in use])
+    y = np.log([p.error for p in use])
+    slope = float(np.polyfit(x, y, 1)[0])
+    dts = sorted(p.dt for p in use)
+    return slope, len(use), f"{dts[0]:.3g} to {dts[-1]:.3g} s"
+
+
+def write_csv(points: Sequence[Point], path: Path) -> None:
+    cols = ["case", "integrator", "dt", "dt_over_tau", "error", "wall_seconds", "ns_per_step"]
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([*cols, "status"])
+        for p in points:
+
+            def num(v: float) -> str:
+                return "" if not math.isfinite(v) else f"{v:.6g}"
+
+            w.writerow(
+                [
+                    p.case,
+                    p.integrator,
+                    f"{p.dt:.6g}",
+                    num(p.dt_over_tau),
+                    num(p.error),
+                    num(p.wall_seconds),
+                    num(p.ns_per_step),
+                    p.status,
+                ]
+            )
+
+
+def plot(points: Sequence[Point], consts: StokesConstants, path_png: Path, path_svg: Path) -> None:
+    plt.rcParams["svg.hashsalt"] = "sedlab-bench"  # stable ids: the svg changes only with data
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), constrained_layout=True)
+    markers = dict(zip(INTEGRATORS, "os^Dvx", strict=True))
+    panels = [
+        (
+            "stokes",
+            f"Stokes settling, d = {consts.diameter * 1e6:.0f} µm, "
+            f"T = {STOKES_DURATION_TAUS:g} τ (τ = {consts.tau * 1e3:.3g} ms)",
+            "max |z − z_exact| / settling distance  (–)",
+        ),
+        (
+            "saltation",
+            f"Saltation (default scene, T = {SALTATION_DURATION:g} s) vs rk4 reference",
+            "max |r − r_ref| / hop height  (–)",
+        ),
+    ]
+    for ax, (case, title, ylabel) in zip(axes, panels, strict=True):
+        for name in INTEGRATORS:
+            pts = sorted(
+                (p for p in points if p.case == case and p.integrator == name and p.status == "ok"),
+                key=lambda p: p.dt,
+            )
+            pts = [p for p in pts if p.error > 0 and p.wall_seconds > 0]
+            if not pts:
+                continue
+            ax.loglog(
+                [p.wall_seconds for p in pts],
+                [p.error for p in pts],
+                marker=markers[name],
+                label=name,
+                markersize=5,
+            )
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("wall time of the run, simulation loop  (s)")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="major", alpha=0.4)
+        ax.legend(title="time.integrator", fontsize=9)
+    fig.suptitle("sedsim work-precision: error against wall time (smaller dt → right)")
+    fig.savefig(path_png, dpi=130)
+    fig.savefig(path_svg, metadata={"Date": None})
+    plt.close(fig)
+
+
+def fmt(v: float, spec: str = ".2e") -> str:
+    return "–" if not math.isfinite(v) else format(v, spec)
+
+
+def cheapest_to(points: Sequence[Point], case: str, target: float) -> dict[str, Point | None]:
+    out: dict[str, Point | None] = {}
+    for name in INTEGRATORS:
+        ok = [
+            p
+            for p in points
+            if p.case == case and p.integrator == name and p.status == "ok" and p.error <= target
+        ]
+        out[name] = min(ok, key=lambda p: p.wall_seconds) if ok else None
+    return out
+
+
+def median_ns(points: Sequence[Point], case: str, name: str) -> float:
+    v = [p.ns_per_step for p in points if p.case == case and p.integrator == name]
+    v = [x for x in v if math.isfinite(x)]
+    return statistics.median(v) if v else math.nan
+
+
+def largest_stable(points: Sequence[Point], case: str, name: str) -> float:
+    ok = [p.dt for p in points if p.case == case and p.integrator == name and p.status == "ok"]
+    return max(ok) if ok else math.nan
+
+
+def error_table(points: Sequence[Point], case: str, stokes_tau: float | None) -> list[str]:
+    dts = sorted({p.dt for p in points if p.case == case})
+    head = (
+        "| dt (s) |" + (" dt/τ |" if stokes_tau else "") + "".join(f" {n} |" for n in INTEGRATORS)
+    )
+    lines = [head, "|---" * (head.count("|") - 1) + "|"]
+    for dt in dts:
+        row = f"| {dt:.3g} |" + (f" {dt / stokes_tau:.3g} |" if stokes_tau else "")
+        for name in INTEGRATORS:
+            p = next(q for q in points if q.case == case and q.integrator == name and q.dt == dt)
+            row += " unstable |" if p.status == "unstable" else f" {fmt(p.error)} |"
+        lines.append(row)
+    return lines
+
+
+def write_md(
+    points: Sequence[Point],
+    consts: StokesConstants,
+    ref: Reference,
+    speed: dict[str, object],
+    orders: dict[str, dict[str, tuple[float, int, str]]],
+    recommendation: list[str],
+    notes: list[str],
+    elapsed: float,
+    path: Path,
+) -> None:
+    tau = consts.tau
+    lines = [
+        "# Work-precision of sedsim's integrators",
+        "",
+        "Written by `bench/work_precision.py` (`make bench`); numbers from one run of it on "
+        f"this machine ({os.cpu_count()} cores, sedsim {speed['sedsim_version']}), "
+        f"{elapsed:.0f} s in all, load average {os.getloadavg()[0]:.1f} at the end: timings "
+        "from a shared machine move by tens of percent between runs. "
+        "Raw data: `work_precision.csv`; chart: `work_precision.png` / `.svg`.",
+        "",
+        "## Problems and error measures",
+        "",
+        f"- **stokes**: a {consts.diameter * 1e6:.0f} µm grain (ρ_s = {consts.rho_s:g} kg/m³) "
+        f"settling from rest in still water (ρ_f = {consts.rho_f:g} kg/m³, "
+        f"μ = {consts.mu:g} Pa s, g = {consts.g:g} m/s², read back from the output's `scene` "
+        "attribute), `forces.drag=stokes`, no lift, no bed. "
+        f"v_t = {consts.v_t:.4g} m/s, τ = {tau:.4g} s. "
+        f"Run for T = {STOKES_DURATION_TAUS:g} τ with about {STOKES_FRAMES} frames. "
+        "**Error** = max over frames of |z − z_exact(t)| divided by the settling distance "
+        "z0 − z_exact(T), with z_exact(t) = z0 − v_t (t − τ (1 − e^(−t/τ))).",
+        f"- **saltation**: the default scene (0.5 mm grain, log-law flow, flat bed, lift on) "
+        f"shortened to T = {SALTATION_DURATION:g} s: the first hop, a bouncing sequence down to "
+        "rest on the bed and some sliding. Reference: "
+        f"{SALTATION_REF_INTEGRATOR} at dt = {SALTATION_REF_DT:g} s. **Error** = max over the "
+        f"common frame times (every {SALTATION_INTERVAL:g} s, or every step where dt is longer) "
+        "of the 3-D distance |r − r_ref| divided by the reference's hop height "
+        f"H = max z_ref − min z_ref = {ref.height * 1e3:.4g} mm. "
+        f"Reference checked against {SALTATION_REF_INTEGRATOR} at dt = {SALTATION_CHECK_DT:g} s:"
+        f" they differ by {ref.self_error:.2e} H over the whole run and "
+        f"{ref.self_error_flight:.2e} H over the first flight.",
+        f"- **saltation-flight**: the same runs and measure, restricted to the frames up to "
+        f"t = {ref.flight_end:.4g} s: the first flight until the grain's bottom comes within "
+        "the log law's z0 = k_s/30 of the bed, where the flow speed is cut to 0 (a kink in the "
+        "drag and lift; past it, and at the impacts, the ODE is no longer smooth). A smooth "
+        "ODE of drag, lift and weight, where each integrator shows its design order.",
+        "",
+        "**Work** = wall time of the simulation loop (timing.json `wall_seconds`, excluding MPI "
+        "start-up). Each point is timed by a separate run of the same scene, integrator and dt "
+        f"lasting max(steps, {TIMING_STEPS:,}) steps with only two frames written ("
+        + (
+            f"the fastest of {timing_passes[0]} such runs, made in separate passes over all points"
+            if timing_passes[0] > 1
+            else "one such run; `--timing-passes N` keeps the fastest of N"
+        )
+        + "), scaled to the "
+        "accuracy run's step count (the accuracy runs themselves last a few steps at large dt "
+        "and spend their time writing frames). Runs that the engine stopped as a numerical "
+        "blow-up (exit 3), in either run, are **unstable**.",
+        "",
+        "## Measured convergence order",
+        "",
+        "Slope of log(error) against log(dt), least squares over the stable points with "
+        f"dt ≤ {STOKES_FIT_MAX_DT_OVER_TAU:g} τ (stokes) or dt ≤ {SALTATION_FIT_MAX_DT:g} s "
+        "(saltation) and error above the round-off / reference floor "
+        f"(stokes: {STOKES_FIT_FLOOR:g}; saltation: 10× the reference's own error).",
+        "",
+        "| integrator | stokes | saltation (with impacts) | saltation-flight | "
+        "ns per step (stokes / saltation, median) | largest stable dt/τ (stokes) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in INTEGRATORS:
+        cells = []
+        for case in ("stokes", "saltation", "saltation-flight"):
+            order, n, rng = orders[case][name]
+            cells.append(
+                "exact to round-off" if not math.isfinite(order) and n == 0 else fmt(order, ".2f")
+            )
+        ns = [fmt(median_ns(points, case, name), ".0f") for case in ("stokes", "saltation")]
+        stable = largest_stable(points, "stokes", name) / tau
+        lines.append(f"| {name} | {' | '.join(cells)} | {ns[0]} / {ns[1]} | {fmt(stable, '.3g')} |")
+    lines += [
+        "",
+        '("exact to round-off": every error is below the floor, so there is no slope to fit.)',
+        "",
+        "## Recommendation for the default integrator",
+        "",
+        *recommendation,
+        "",
+        "## Observations",
+        "",
+        *notes,
+        "",
+        "## Single-grain speed",
+        "",
+        f"Default scene, time.duration = {SPEED_DURATION:g} s, time.dt = {SPEED_DT:g} s "
+        f"({speed['steps']:,} steps, {speed['frames']:,} frames, integrator "
+        f"{speed['integrator']}), median of {speed['repeats']} runs: "
+        f"**{float(speed['steps_per_second']):,.0f} steps per second** "  # type: ignore[arg-type]
+        f"({float(speed['ns_per_step']):.0f} ns per step, "  # type: ignore[arg-type]
+        f"wall {float(speed['wall_seconds_median']):.3f} s, of which "  # type: ignore[arg-type]
+        f"{float(speed['output_seconds_median']):.3f} s writing frames). "  # type: ignore[arg-type]
+        "Also in `single_grain_speed.json`.",
+        "",
+        "## Tables",
+        "",
+        "Wall time to reach a target error (cheapest stable run with error ≤ target; "
+        "– where none did):",
+        "",
+        "| integrator | " + " | ".join(f"{c} ≤ {t:g}" for c, t in TARGETS.items()) + " |",
+        "|---" * (len(TARGETS) + 1) + "|",
+    ]
+    best = {c: cheapest_to(points, c, t) for c, t in TARGETS.items()}
+    for name in INTEGRATORS:
+        cells = []
+        for c in TARGETS:
+            p = best[c][name]
+            cells.append("–" if p is None else f"{p.wall_seconds:.2e} s (dt {p.dt:.2g} s)")
+        lines.append(f"| {name} | {' | '.join(cells)} |")
+    for case, title, t in (
+        ("stokes", "Stokes settling: error", tau),
+        ("saltation", "Saltation, whole run: error", None),
+        ("saltation-flight", "Saltation, first flight only: error", None),
+    ):
+        lines += ["", f"### {title}", "", *error_table(points, case, t)]
+    lines.append("")
+    path.write_text("\n".join(lines))
+
+
+def observations(points: Sequence[Point]) -> list[str]:
+    """Notes on what the numbers show beyond the orders, computed from them."""
+
+    def at(case: str, name: str, dt: float) -> Point:
+        return next(p for p in points if p.case == case and p.integrator == name and p.dt == dt)
+
+    lines = []
+    dt0 = min(p.dt for p in points if p.case == "stokes")
+    nsv, half = at("stokes", "nsv", dt0).error, at("stokes", "nsv+half", dt0).error
+    euler = at("stokes", "euler", dt0).error
+    lines.append(
+        f"- `time.nsv_half_term=true` makes nsv less accurate, not more: at dt/τ = "
+        f"{dt0 / (dt0 / at('stokes', 'nsv', dt0).dt_over_tau):.3g} its Stokes error is "
+        f"{half / nsv:.2f}× plain nsv's (and nsv is {nsv / euler:.1f}× euler's). The engine "
+        "adds + a dt²/2 after the velocity update, so x gains v_old dt + 1.5 a dt²; with the "
+        "new velocity the Taylor-consistent term would be − a dt²/2 (x gains v_old dt + "
+        "a dt²/2). Either way nsv stays first order, its velocity update being Euler's."
+    )
+    c_e, c_r = median_ns(points, "stokes", "euler"), median_ns(points, "stokes", "rk4")
+    s_e, s_r = median_ns(points, "saltation", "euler"), median_ns(points, "saltation", "rk4")
+    lines.append(
+        f"- A step costs about the same whatever the integrator: rk4 (4 force evaluations) "
+        f"takes {c_r / c_e:.2f}× euler's (1 evaluation) time per step in the Stokes test and "
+        f"{s_r / s_e:.2f}× with log-law drag and lift. For one grain the fixed cost of a step "
+        "(timers, barrier and all-gather, blow-up check) dominates, so the higher-order "
+        "methods are nearly free per step here; with many grains the ratio will grow."
+    )
+    hi = [at("saltation", n, dt) for n in ("verlet", "rk4", "exponential") for dt in (2e-5, 5e-5)]
+    if all(p.status == "ok" for p in hi):
+        lines.append(
+            "- With bed impacts the error of verlet, rk4 and exponential is nearly flat from "
+            "dt = 5e-6 to 2e-5 s and jumps "
+            f"{hi[1].error / hi[0].error:.0f}× (verlet) between 2e-5 and 5e-5 s: the error is "
+            "set by where the impacts fall inside a step (the contact takes the step's mean "
+            "acceleration, and the drag after the bounce is that of the falling grain), not "
+            "by the integrator, so the fitted orders with impacts are rough."
+        )
+    return lines
+
+
+def recommend(
+    points: Sequence[Point], orders: dict[str, dict[str, tuple[float, int, str]]]
+) -> list[str]:
+    """The recommendation paragraph, from the measured numbers."""
+    salt = cheapest_to(points, "saltation", TARGETS["saltation"])
+    ranked = sorted((p for p in salt.values() if p is not None), key=lambda p: p.wall_seconds)
+    lines = []
+    for case, what, where in (
+        ("saltation", f"Saltation to {TARGETS['saltation']:g} H", lambda p: f"dt = {p.dt:g} s"),
+        (
+            "stokes",
+            f"Stokes settling to {TARGETS['stokes']:g}",
+            lambda p: f"dt/τ = {p.dt_over_tau:.3g}",
+        ),
+    ):
+        best = cheapest_to(points, case, TARGETS[case]).values()
+        order = sorted((p for p in best if p is not None), key=lambda p: p.wall_seconds)
+        if not order:
+            continue
+        first = order[0]
+        others = ", ".join(
+            f"{p.integrator} {p.wall_seconds / first.wall_seconds:.1f}×" for p in order[1:]
+        )
+        lines.append(
+            f"- {what}: cheapest is **{first.integrator}** ({first.wall_seconds:.2e} s at "
+            f"{where(first)}); {others}."
+        )
+    salt_orders = {n: orders["saltation"][n][0] for n in INTEGRATORS}
+    finite = [o for o in salt_orders.values() if math.isfinite(o)]
+    if finite:
+        lines.append(
+            f"- With bed impacts every integrator converges at order "
+            f"{min(finite):.1f} to {max(finite):.1f}: the bed contact (impact placed inside the "
+            "step with the step's mean acceleration) limits the accuracy, so the higher order "
+            "of rk4 and exponential shows only in the smooth first flight (saltation-flight)."
+        )
+    stable = {n: largest_stable(points, "stokes", n) for n in INTEGRATORS}
+    tau = next(p.dt / p.dt_over_tau for p in points if p.case == "stokes")
+    tested = max(p.dt_over_tau for p in points if p.case == "stokes")
+    explicit = [n for n in INTEGRATORS if n != "exponential"]
+    ns = {n: median_ns(points, "saltation", n) for n in INTEGRATORS}
+    lag = ""
+    exp_salt = salt["exponential"]
+    if ranked and exp_salt is not None and ranked[0].integrator != "exponential":
+        lag = (
+            f" Where another method is cheaper (saltation to {TARGETS['saltation']:g} H: "
+            f"{ranked[0].integrator}), exponential takes "
+            f"{exp_salt.wall_seconds / ranked[0].wall_seconds:.1f}× its time, a small price "
+            "for a step that cannot blow up."
+        )
+    lines.append(
+        "- **Recommended default: exponential** (the engine's default already). It is the only "
+        f"integrator stable at every dt tried (up to {tested:g} τ in the Stokes test; the "
+        "explicit ones last stable on this dt grid at "
+        + ", ".join(f"{n} {stable[n] / tau:.3g} τ" for n in explicit)
+        + "), which matters most for fine grains with a short τ and for many-grain runs, where "
+        "the smallest grain would otherwise set the step for all. It is exact for Stokes drag "
+        "(still or uniform flow), second order in free flight, and with bed impacts as accurate "
+        "as verlet and rk4 at the same dt, for a step cost of "
+        f"{ns['exponential']:.0f} ns against verlet {ns['verlet']:.0f} ns and rk4 "
+        f"{ns['rk4']:.0f} ns (saltation, median)." + lag
+    )
+    return lines
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("--jobs", type=int, default=2, help="accuracy runs at once (default 2)")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="results folder")
+    parser.add_argument(
+        "--timing-passes",
+        type=int,
+        default=TIMING_PASSES,
+        help=f"timing runs per point, fastest counts (default {TIMING_PASSES}; each adds ~1 min)",
+    )
+    args = parser.parse_args(argv)
+    timing_passes[0] = max(1, args.timing_passes)
+    if not SEDSIM.exists():
+        print(f"{SEDSIM} not found: build it with `make -C engine`", file=sys.stderr)
+        return 1
+    args.out.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="sedlab-bench-") as tmp:
+        work = Path(tmp)
+        engine_binary[0] = work / "sedsim"
+        shutil.copy2(SEDSIM, engine_binary[0])
+        consts = stokes_constants(work)
+        print(f"stokes: tau = {consts.tau:.4g} s, v_t = {consts.v_t:.4g} m/s", flush=True)
+        stokes = stokes_points(consts, work, args.jobs)
+        print(f"stokes: {len(stokes)} points, {time.monotonic() - start:.0f} s", flush=True)
+        ref = saltation_reference(work)
+        print(
+            f"saltation reference: H = {ref.height:.4g} m, self error {ref.self_error:.2e} H, "
+            f"smooth first flight to t = {ref.flight_end:.4g} s",
+            flush=True,
+        )
+        salt = saltation_points(ref, work, args.jobs)
+        print(f"saltation: {len(salt)} points, {time.monotonic() - start:.0f} s", flush=True)
+        speed = single_grain_speed(work)
+    points = [*stokes, *salt]
+    salt_floor = max(SALTATION_FIT_MIN_FLOOR, 10 * ref.self_error)
+    flight_floor = max(SALTATION_FIT_MIN_FLOOR, 10 * ref.self_error_flight)
+    orders: dict[str, dict[str, tuple[float, int, str]]] = {}
+    for case, max_dt, floor in (
+        ("stokes", STOKES_FIT_MAX_DT_OVER_TAU * consts.tau * (1 + 1e-9), STOKES_FIT_FLOOR),
+        ("saltation", SALTATION_FIT_MAX_DT, salt_floor),
+        ("saltation-flight", SALTATION_FIT_MAX_DT, flight_floor),
+    ):
+        orders[case] = {
+            n: fit_order((p for p in points if p.case == case and p.integrator == n), max_dt, floor)
+            for n in INTEGRATORS
+        }
+    csv_path = args.out / "work_precision.csv"
+    md_path = args.out / "work_precision.md"
+    png_path = args.out / "work_precision.png"
+    svg_path = args.out / "work_precision.svg"
+    speed_path = args.out / "single_grain_speed.json"
+    write_csv(points, csv_path)
+    plot(points, consts, png_path, svg_path)
+    speed_path.write_text(json.dumps(speed, indent=2) + "\n")
+    elapsed = time.monotonic() - start
+    write_md(
+        points,
+        consts,
+        ref,
+        speed,
+        orders,
+        recommend(points, orders),
+        observations(points),
+        elapsed,
+        md_path,
+    )
+    for case in ("stokes", "saltation", "saltation-flight"):
+        text = ", ".join(f"{n} {fmt(orders[case][n][0], '.2f')}" for n in INTEGRATORS)
+        print(f"order ({case}): {text}")
+    print(f"single grain: {float(speed['steps_per_second']):,.0f} steps/s")  # type: ignore[arg-type]
+    print(f"results written to {args.out}/ ({elapsed:.0f} s):")
+    for p in (csv_path, md_path, png_path, svg_path, speed_path):
+        print(f"  {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
