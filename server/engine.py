@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -19,6 +20,11 @@ from jsonschema import Draft202012Validator
 from server.models import FieldError
 
 CHECK_SECONDS = 30
+
+
+def singleton_env() -> dict[str, str]:
+    """`--schema` and `--check` start MPI as a singleton; isolated, it starts no runtime daemon."""
+    return {**os.environ, "OMPI_MCA_ess_singleton_isolated": "1"}
 
 
 class EngineUnavailable(RuntimeError):
@@ -60,7 +66,11 @@ class Engine:
         self.sedsim = sedsim
         try:
             done = subprocess.run(
-                [str(sedsim), "--schema"], capture_output=True, text=True, timeout=CHECK_SECONDS
+                [str(sedsim), "--schema"],
+                capture_output=True,
+                text=True,
+                timeout=CHECK_SECONDS,
+                env=singleton_env(),
             )
         except OSError as e:
             raise EngineUnavailable(f"cannot run {sedsim}: {e}") from e
@@ -91,6 +101,7 @@ class Engine:
                     capture_output=True,
                     text=True,
                     timeout=CHECK_SECONDS,
+                    env=singleton_env(),
                 )
             except (OSError, subprocess.TimeoutExpired) as e:
                 raise EngineUnavailable(f"sedsim --check failed: {e}") from e

@@ -123,20 +123,29 @@ class Runner:
             with self._cond:
                 if self._stopping:
                     return
-                queued = self.store.list(status=RunStatus.QUEUED)
-                if queued and self._fits(queued[0]):
-                    try:
-                        self._launch(queued[0])
-                    except Exception as e:  # a run that cannot start fails; the queue goes on
-                        log.exception("cannot start run %s", queued[0].id)
-                        self.store.update(
-                            queued[0].id,
-                            status=RunStatus.FAILED,
-                            finished=time.time(),
-                            message=f"the service could not start the engine: {e}",
-                        )
-                    continue
+                try:
+                    if self._start_next():
+                        continue
+                except Exception:  # the store was busy, say: the queue goes on next round
+                    log.exception("dispatch round failed")
                 self._cond.wait(timeout=0.5)
+
+    def _start_next(self) -> bool:
+        """Start the oldest queued run if it fits now; call with the lock held."""
+        queued = self.store.list(status=RunStatus.QUEUED)
+        if not queued or not self._fits(queued[0]):
+            return False
+        try:
+            self._launch(queued[0])
+        except Exception as e:  # a run that cannot start fails; the queue goes on
+            log.exception("cannot start run %s", queued[0].id)
+            self.store.update(
+                queued[0].id,
+                status=RunStatus.FAILED,
+                finished=time.time(),
+                message=f"the service could not start the engine: {e}",
+            )
+        return True
 
     def _launch(self, run: Run) -> None:
         """Call with the lock held."""

@@ -102,6 +102,14 @@ def lab(lab_factory: Callable[..., Lab]) -> Lab:
 
 
 @pytest.fixture(scope="module")
+def shared_lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
+    """One service for a module whose tests leave nothing behind that others would see."""
+    var = tmp_path_factory.mktemp("lab") / "var"
+    with TestClient(create_app(make_settings(var))) as client:
+        yield Lab(client)
+
+
+@pytest.fixture(scope="module")
 def finished_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Lab, dict, dict]]:
     """One short run that wrote a CSV series, shared by the download tests of a module."""
     var = tmp_path_factory.mktemp("shared") / "var"

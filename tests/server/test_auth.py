@@ -30,7 +30,8 @@ def test_students_see_only_their_own_runs(lab: Lab) -> None:
 def test_cookie_works_like_the_bearer_token(lab: Lab) -> None:
     r = lab.client.post("/api/session", json={"name": "cookie monster"})
     assert r.cookies.get("sedlab_token") == r.json()["token"]
-    me = lab.client.get("/api/session", cookies={"sedlab_token": r.json()["token"]})
+    lab.client.cookies.set("sedlab_token", r.json()["token"])
+    me = lab.client.get("/api/session")
     assert me.json() == {"name": "cookie monster", "instructor": False}
 
 

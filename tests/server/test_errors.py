@@ -13,9 +13,14 @@ def fields_of(response) -> dict[str, str]:
     return {e["field"]: e["message"] for e in body["errors"]}
 
 
-@pytest.fixture
-def who(lab: Lab) -> dict[str, str]:
-    return lab.student("zoe")
+@pytest.fixture(scope="module")
+def lab(shared_lab: Lab) -> Lab:
+    return shared_lab
+
+
+@pytest.fixture(scope="module")
+def who(shared_lab: Lab) -> dict[str, str]:
+    return shared_lab.student("zoe")
 
 
 def assert_nothing_queued(lab: Lab, who: dict[str, str]) -> None:
