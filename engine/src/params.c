@@ -242,8 +242,8 @@ static int limited_number(const ParamSpec *s, const char *what, const cJSON *v, 
     describe_value(v, got, sizeof got);
     if (!cJSON_IsNumber(v) || !isfinite(v->valuedouble) || v->valuedouble < lo ||
         v->valuedouble > s->max) {
-        diag_add(d, s->key, "%s %s is not a number in %g to %g %s", what, v ? got : "(missing)",
-                 lo, s->max, s->unit);
+        diag_add(d, s->key, "%s %s is out of range or not a number; allowed %g to %g %s (%s)",
+                 what, v ? got : "(missing)", lo, s->max, s->unit, s->help);
         return -1;
     }
     *out = v->valuedouble;
