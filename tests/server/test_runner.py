@@ -138,3 +138,14 @@ def test_engine_message_keeps_the_engines_lines_once() -> None:
     assert engine_message(stderr) == (
         "sedsim: numerical blow-up at step 4\nsedsim: a stable choice: time.dt <= 0.00073 s"
     )
+
+
+def test_a_run_that_cannot_start_fails_and_the_queue_goes_on(lab_factory) -> None:
+    lab = lab_factory(mpirun="/nonexistent/mpirun")
+    who = lab.student("una")
+    runs = [lab.submit(who, SHORT) for _ in range(2)]
+    for run in runs:
+        done = lab.finish(who, run["id"], timeout=20)
+        assert done["status"] == "failed"
+        assert "could not start the engine" in done["message"]
+        assert "/nonexistent/mpirun" in done["message"]
