@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +24,8 @@ def check_request(
     req: RunRequest, engine: Engine, settings: Settings
 ) -> tuple[AcceptedRun | None, list[FieldError]]:
     errors = _run_errors(req, settings)
+    if bad := _non_finite(req.scene):
+        return None, errors + bad
     scene = copy.deepcopy(req.scene)
     if req.mode is not None:
         parallel = scene.setdefault("parallel", {})
@@ -43,6 +46,17 @@ def check_request(
     wall = req.wall_seconds if req.wall_seconds is not None else settings.default_wall_seconds
     mode = str(resolved.get("parallel", {}).get("mode", ""))
     return AcceptedRun(resolved, plan, mode, min(wall, settings.max_wall_seconds)), []
+
+
+def _non_finite(value: Any, path: str = "") -> list[FieldError]:
+    """JSON has no Infinity or NaN (1e400 parses to inf): name such numbers before the engine."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return [FieldError(field=path or "scene", message=f"{value} is not a finite number")]
+    if isinstance(value, dict):
+        return [e for k, v in value.items() for e in _non_finite(v, f"{path}.{k}" if path else k)]
+    if isinstance(value, list):
+        return [e for i, v in enumerate(value) for e in _non_finite(v, f"{path}[{i}]")]
+    return []
 
 
 def _run_errors(req: RunRequest, settings: Settings) -> list[FieldError]:

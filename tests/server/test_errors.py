@@ -84,6 +84,31 @@ def test_service_limits(lab_factory, limits: dict, scene: dict, field, words) ->
     assert_nothing_queued(lab, who)
 
 
+@pytest.mark.parametrize(
+    ("raw", "field"),
+    [
+        (b'{"scene": {"particles": {"count": 1e400}}}', "particles.count"),
+        (b'{"scene": {"time": {"dt": NaN}}}', "time.dt"),
+        (b'{"scene": {"initial": {"position": [0, -Infinity, 1]}}}', "initial.position[1]"),
+    ],
+)
+def test_non_finite_numbers_are_named(lab: Lab, who: dict[str, str], raw: bytes, field: str):
+    r = lab.client.post(
+        "/api/runs", content=raw, headers={**who, "content-type": "application/json"}
+    )
+    assert r.status_code == 422
+    assert "not a finite number" in fields_of(r)[field]
+
+
+@pytest.mark.parametrize("depth", [30_000])
+def test_absurdly_nested_body_is_4xx(lab: Lab, who: dict[str, str], depth: int) -> None:
+    raw = b'{"scene": {"a": ' + b"[" * depth + b"]" * depth + b"}}"
+    r = lab.client.post(
+        "/api/runs", content=raw, headers={**who, "content-type": "application/json"}
+    )
+    assert 400 <= r.status_code < 500 and r.json()["detail"]
+
+
 def test_malformed_json(lab: Lab, who: dict[str, str]) -> None:
     r = lab.client.post(
         "/api/runs", content=b"{not json", headers={**who, "content-type": "application/json"}
