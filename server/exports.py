@@ -68,6 +68,31 @@ class Frames:
         return np.column_stack([self.position[k], self.velocity[k], self.ids, self.diameter])
 
 
+TRAJECTORY_VALUES = 20_000  # frames x grains one trajectory answer holds at most
+
+
+def trajectory_data(frames: Frames, max_frames: int, max_grains: int) -> dict[str, Any]:
+    """Times, positions and velocities for plotting: the first grains, frames evenly picked.
+
+    The first and the last frame are always among those picked; `frames` and `grains` count
+    what the run stored, `time` and the arrays hold what was picked.
+    """
+    shown = min(len(frames.ids), max_grains)
+    stored = len(frames.time)
+    budget = max(2, min(max_frames, TRAJECTORY_VALUES // max(shown, 1)))
+    picks = np.unique(np.linspace(0, stored - 1, min(stored, budget)).round().astype(int))
+    return {
+        "frames": stored,
+        "grains": len(frames.ids),
+        "ids": frames.ids[:shown].tolist(),
+        "diameter": frames.diameter[:shown].tolist(),
+        "density": frames.density[:shown].tolist(),
+        "time": frames.time[picks].tolist(),
+        "position": frames.position[picks, :shown].tolist(),
+        "velocity": frames.velocity[picks, :shown].tolist(),
+    }
+
+
 def write_vtk_zip(folder: RunDir, dest: Path) -> None:
     """particles.pvd and one frames/particles_K.vtp per frame, the frame's time on each entry."""
     from vtkmodules.util.numpy_support import numpy_to_vtk

@@ -9,12 +9,19 @@ import uuid
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException, Path
+from fastapi import APIRouter, Depends, HTTPException, Path, Query
 from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
 
 from server.auth import Caller, Instructor
 from server.errors import field_errors_response
-from server.exports import DOWNLOADS, ExportUnavailable, download_path
+from server.exports import (
+    DOWNLOADS,
+    MAX_PLOTTED_GRAINS,
+    ExportUnavailable,
+    Frames,
+    download_path,
+    trajectory_data,
+)
 from server.lab import Lab, get_lab
 from server.models import RunOut, RunRequest, RunStatus
 from server.store import Run
@@ -142,6 +149,25 @@ def download(run_id: RunId, name: str, who: Caller, lab: LabDep) -> FileResponse
         raise HTTPException(404, str(e)) from e
     filename = f"{run_id[:8]}-{name.replace('/', '-')}"
     return FileResponse(path, media_type=DOWNLOADS[name].media_type, filename=filename)
+
+
+@router.get("/runs/{run_id}/trajectory")
+def trajectory(
+    run_id: RunId,
+    who: Caller,
+    lab: LabDep,
+    max_frames: Annotated[int, Query(ge=2, le=5000)] = 2000,
+    max_grains: Annotated[int, Query(ge=1, le=500)] = MAX_PLOTTED_GRAINS,
+) -> dict[str, Any]:
+    """The stored frames as JSON for the page's plots, thinned to at most max_frames frames."""
+    run = owned_run(lab, who, run_id)
+    if not run.status.finished:
+        raise HTTPException(409, f"run {run_id} is {run.status.value}; frames come when it ends")
+    try:
+        frames = Frames.read(lab.runner.folder(run_id).h5)
+    except ExportUnavailable as e:
+        raise HTTPException(404, str(e)) from e
+    return trajectory_data(frames, max_frames, max_grains)
 
 
 @router.get("/instructor/runs", tags=["instructor"])
