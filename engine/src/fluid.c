@@ -8,4 +8,7 @@ void fluid_init(Fluid *f, const Scene *s)
     f->z0 = s->roughness / 30.0;
     f->depth = s->depth;
     f->exponent = s->power_exponent;
+    f->rows = s->table_rows;
+    f->table_z = s->table_z;
+    f->table_u = s->table_u;
 }

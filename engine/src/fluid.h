@@ -16,7 +16,25 @@ typedef struct Fluid {
     double z0;          /* roughness length k_s/30, m (log) */
     double depth;       /* H, m */
     double exponent;    /* p (power) */
+    int rows;           /* table: samples of u(z), z increasing */
+    const double *table_z, *table_u;
 } Fluid;
+
+/* Linear interpolation in the table; from (0, 0) to the first sample, held above the last. */
+static inline double fluid_table_u(const Fluid *f, double z)
+{
+    if (z <= 0.0) return 0.0;
+    const double *zs = f->table_z, *us = f->table_u;
+    if (z <= zs[0]) return us[0] * z / zs[0];
+    if (z >= zs[f->rows - 1]) return us[f->rows - 1];
+    int lo = 0, hi = f->rows - 1;
+    while (hi - lo > 1) {
+        int mid = (lo + hi) / 2;
+        if (zs[mid] <= z) lo = mid;
+        else hi = mid;
+    }
+    return us[lo] + (us[hi] - us[lo]) * (z - zs[lo]) / (zs[hi] - zs[lo]);
+}
 
 void fluid_init(Fluid *f, const Scene *s);
 
@@ -24,12 +42,14 @@ void fluid_init(Fluid *f, const Scene *s);
  * held at its surface value above the depth H. */
 static inline double fluid_u(const Fluid *f, double z)
 {
+    if (f->profile == PROFILE_TABLE) return fluid_table_u(f, z);
     if (z > f->depth) z = f->depth;
     switch (f->profile) {
     case PROFILE_UNIFORM: return f->speed;
     case PROFILE_LINEAR: return z > 0 ? f->speed * z / f->depth : 0.0;
     case PROFILE_LOG: return z > f->z0 ? f->ustar_kappa * log(z / f->z0) : 0.0;
     case PROFILE_POWER: return z > 0 ? f->speed * pow(z / f->depth, f->exponent) : 0.0;
+    case PROFILE_TABLE: return fluid_table_u(f, z);
     default: return 0.0;
     }
 }

@@ -23,6 +23,10 @@ typedef struct Physics {
     double drag_coefficient;
     bool need_fluid;        /* a drag law or lift reads the fluid velocity */
     bool need_lift;         /* lift on and the flow sheared */
+    bool magnus;            /* Magnus force on */
+    bool spin_decay;
+    double spin[3];         /* rad/s at t = 0 */
+    double time;            /* s: the time the spin is taken at (start of the step) */
 } Physics;
 
 /* Counts of evaluations, so a run can show what it computed (timing.json "counters"). */
@@ -79,6 +83,15 @@ static inline Accel forces_eval(const Physics *ph, const Grains *g, size_t i, do
         double speed = sqrt(ux * ux + vy * vy + vz * vz);
         a.rate = drag_rate(ph->drag, ph->drag_coefficient, g->stokes_rate[i], g->quad_rate[i],
                            g->re_per_speed[i], speed);
+    }
+    if (ph->magnus) { /* (pi/8) rho_f d^3 omega x (v - u_f) / m_eff */
+        double decay = ph->spin_decay ? exp(-g->spin_rate[i] * ph->time) : 1.0;
+        double k = g->magnus_factor[i] * decay;
+        double rx = vx - a.ufx, ry = vy, rz = vz;
+        const double *w = ph->spin;
+        a.ax += k * (w[1] * rz - w[2] * ry);
+        a.ay += k * (w[2] * rx - w[0] * rz);
+        a.az += k * (w[0] * ry - w[1] * rx);
     }
     if (ph->need_lift) {
         double r = g->radius[i];

@@ -15,7 +15,8 @@
         {(void **)&(g)->density, sizeof(double)}, {(void **)&(g)->radius, sizeof(double)},      \
         {(void **)&(g)->mass, sizeof(double)}, {(void **)&(g)->stokes_rate, sizeof(double)},    \
         {(void **)&(g)->quad_rate, sizeof(double)}, {(void **)&(g)->re_per_speed, sizeof(double)}, \
-        {(void **)&(g)->lift_factor, sizeof(double)}, {(void **)&(g)->body_az, sizeof(double)}
+        {(void **)&(g)->lift_factor, sizeof(double)}, {(void **)&(g)->body_az, sizeof(double)}, \
+        {(void **)&(g)->magnus_factor, sizeof(double)}, {(void **)&(g)->spin_rate, sizeof(double)}
 
 typedef struct Field {
     void **ptr;

@@ -27,6 +27,8 @@ typedef struct Grains {
     double *re_per_speed;     /* s/m: rho_f d / mu, times |u| gives Re */
     double *lift_factor;      /* 1/m: (1/2) CL rho_f (pi/4) d^2 / m_eff */
     double *body_az;          /* m/s^2: (weight + buoyancy) / m_eff along z */
+    double *magnus_factor;    /* s^0: (pi/8) rho_f d^3 / m_eff; times omega x u gives m/s^2 */
+    double *spin_rate;        /* 1/s: viscous decay rate of the spin */
 } Grains;
 
 void grains_alloc(Grains *g, size_t n);

@@ -3,13 +3,15 @@
 #include "params.h"
 
 #include <cJSON.h>
+#include <ctype.h>
 #include <errno.h>
 #include <math.h>
 #include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const profile_choices[] = {"still", "uniform", "linear", "log", "power", NULL};
+static const char *const profile_choices[] = {"still", "uniform", "linear", "log", "power", "table",
+                                              NULL};
 static const char *const drag_choices[] = {"none", "constant", "stokes", "schiller-naumann", NULL};
 static const char *const bed_choices[] = {"none", "flat", "rough", NULL};
 static const char *const top_choices[] = {"wall", "open", NULL};
@@ -45,7 +47,7 @@ const ParamSpec param_table[] = {
         "dynamic viscosity mu of the fluid (water at 20 C: 1.002e-3 Pa s)"),
     CHOICE("fluid.profile", "\"log\"", profile_choices, profile,
            "streamwise velocity profile u(z): still, uniform (U), linear (U z/H), "
-           "log ((u_star/kappa) ln(z/z0)), power (U (z/H)^p)"),
+           "log ((u_star/kappa) ln(z/z0)), power (U (z/H)^p), table (fluid.table)"),
     NUM("fluid.velocity", "m/s", "0", -20, 20, velocity,
         "uniform speed U, or the surface speed U of the linear and power profiles"),
     NUM("fluid.shear_velocity", "m/s", "0.03", 0, 2, shear_velocity,
@@ -56,6 +58,11 @@ const ParamSpec param_table[] = {
         "flow depth H: the profile is held at its surface value above it"),
     NUM("fluid.power_exponent", "", "0.142857142857", 0.01, 1, power_exponent,
         "exponent p of the power profile (1/7 for a turbulent channel)"),
+
+    {"fluid.table", P_TABLE, "m, m/s", "[]", -20, 20, NULL, 0,
+     "profile=table: u(z) as a CSV file (columns z and u, or the first two; a header line and "
+     "# comments allowed, e.g. from OpenFOAM's sampling) or a list of [z, u] pairs; z "
+     "increasing, linear between samples, 0 at and below the bed, held above the last"},
 
     NUM("forces.gravity", "m/s^2", "9.81", 0, 100, gravity,
         "gravitational acceleration g along -z (0 switches weight and buoyancy off)"),
@@ -73,6 +80,12 @@ const ParamSpec param_table[] = {
          "added mass: Cm rho_f V joins the grain's inertia"),
     NUM("forces.added_mass_coefficient", "", "0.5", 0, 5, added_mass_coefficient,
         "added-mass coefficient Cm (0.5 for a sphere)"),
+    BOOL("forces.magnus", "false", magnus,
+         "Magnus force (pi/8) rho_f d^3 omega x (v - u_f) on a spinning grain (Rubinow-Keller)"),
+    VEC3("initial.spin", "rad/s", "[0, 0, 0]", -1e5, 1e5, spin,
+         "angular velocity [wx, wy, wz] of every grain at t = 0 (forces.magnus)"),
+    BOOL("forces.spin_decay", "true", spin_decay,
+         "the fluid's viscous torque slows the spin: omega(t) = omega0 exp(-60 mu t / (rho_s d^2))"),
 
     CHOICE("bed.kind", "\"flat\"", bed_choices, bed_kind,
            "the bed at z = 0: none, or flat (grains bounce off it)"),
@@ -213,6 +226,8 @@ static void range_text(const ParamSpec *s, char *buf, size_t n)
                                      s->choices[i]);
     } else if (s->type == P_BOOL) {
         snprintf(buf, n, "true | false");
+    } else if (s->type == P_TABLE) {
+        snprintf(buf, n, "a CSV file of z (m), u (m/s) or [[z, u], ...], z increasing");
     } else if (s->type == P_GRAINS) {
         snprintf(buf, n, "a list of {position, velocity[, diameter, density]}");
     } else {
@@ -230,6 +245,7 @@ static const char *type_name(ParamType t)
     case P_VEC3: return "a list of 3 numbers";
     case P_DIST: return "a number or a distribution object";
     case P_GRAINS: return "a list of grain objects";
+    case P_TABLE: return "a CSV file name or a list of [z, u] pairs";
     }
     return "?";
 }
@@ -292,6 +308,99 @@ static void store_distribution(const ParamSpec *s, const cJSON *v, Distribution 
     if (!bad && !(out->min <= out->mean && out->mean <= out->max && out->min < out->max))
         diag_add(d, s->key, "needs min < max and min <= mean <= max (got min %g, mean %g, max %g "
                  "%s)", out->min, out->mean, out->max, s->unit);
+}
+
+/* Appends one sample of the fluid table; returns -1 (after a message) when it breaks the rules. */
+static int table_push(const ParamSpec *s, Scene *scene, double z, double u, int row, Diag *d)
+{
+    if (!isfinite(z) || !isfinite(u) || z < 0 || fabs(u) > 20) {
+        diag_add(d, s->key, "row %d: z = %g m, u = %g m/s: allowed z from 0 m up and u in -20 to "
+                 "20 m/s, finite", row, z, u);
+        return -1;
+    }
+    int n = scene->table_rows;
+    if (n > 0 && !(z > scene->table_z[n - 1])) {
+        diag_add(d, s->key, "row %d: z = %g m does not increase (the row before has %g m); "
+                 "allowed: z strictly increasing", row, z, scene->table_z[n - 1]);
+        return -1;
+    }
+    if (n % 256 == 0) {
+        scene->table_z = realloc(scene->table_z, sizeof(double) * (size_t)(n + 256));
+        scene->table_u = realloc(scene->table_u, sizeof(double) * (size_t)(n + 256));
+    }
+    scene->table_z[n] = z, scene->table_u[n] = u;
+    scene->table_rows = n + 1;
+    return 0;
+}
+
+/* Which CSV columns hold z and u: named z and u (or u_x, ux, u_0, U:0), else the first two. */
+static void table_columns(char *header, int *zc, int *uc)
+{
+    *zc = 0, *uc = 1;
+    int col = 0;
+    for (char *tok = strtok(header, ", \t\r\n"); tok; tok = strtok(NULL, ", \t\r\n"), col++) {
+        char low[32];
+        snprintf(low, sizeof low, "%s", tok);
+        for (char *p = low; *p; p++) *p = (char)tolower((unsigned char)*p);
+        if (!strcmp(low, "z")) *zc = col;
+        if (!strcmp(low, "u") || !strcmp(low, "u_x") || !strcmp(low, "ux") || !strcmp(low, "u_0") ||
+            !strcmp(low, "u:0"))
+            *uc = col;
+    }
+}
+
+static void store_table(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *d)
+{
+    free(scene->table_z), free(scene->table_u);
+    scene->table_z = scene->table_u = NULL;
+    scene->table_rows = 0;
+    if (cJSON_IsArray(v)) {
+        int row = 0;
+        for (const cJSON *r = v->child; r; r = r->next, row++) {
+            const cJSON *z = cJSON_GetArrayItem(r, 0), *u = cJSON_GetArrayItem(r, 1);
+            if (!cJSON_IsArray(r) || cJSON_GetArraySize(r) != 2 || !cJSON_IsNumber(z) ||
+                !cJSON_IsNumber(u)) {
+                diag_add(d, s->key, "row %d is not a pair [z, u] of numbers (m, m/s)", row);
+                return;
+            }
+            if (table_push(s, scene, z->valuedouble, u->valuedouble, row, d)) return;
+        }
+        return;
+    }
+    if (!cJSON_IsString(v)) {
+        diag_add(d, s->key, "expected %s", type_name(P_TABLE));
+        return;
+    }
+    FILE *f = fopen(v->valuestring, "r");
+    if (!f) {
+        diag_add(d, s->key, "cannot open '%s': %s", v->valuestring, strerror(errno));
+        return;
+    }
+    char line[4096];
+    int zc = 0, uc = 1, row = 0, lines = 0;
+    while (fgets(line, sizeof line, f)) {
+        char *p = line;
+        while (*p == ' ' || *p == '\t') p++;
+        if (*p == '#' || *p == '\n' || *p == '\r' || *p == '\0') continue;
+        if (lines++ == 0 && !isdigit((unsigned char)*p) && *p != '-' && *p != '+' && *p != '.') {
+            table_columns(p, &zc, &uc); /* the first line names the columns */
+            continue;
+        }
+        double cols[64];
+        int n = 0;
+        for (char *tok = strtok(p, ", \t\r\n"); tok && n < 64; tok = strtok(NULL, ", \t\r\n")) {
+            char *end;
+            cols[n++] = strtod(tok, &end);
+            if (*end) cols[n - 1] = NAN;
+        }
+        if (zc >= n || uc >= n) {
+            diag_add(d, s->key, "'%s' row %d has %d columns; allowed: at least %d", v->valuestring,
+                     row, n, (zc > uc ? zc : uc) + 1);
+            break;
+        }
+        if (table_push(s, scene, cols[zc], cols[uc], row++, d)) break;
+    }
+    fclose(f);
 }
 
 static void store_grain_list(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *d)
@@ -385,6 +494,7 @@ static void store_value(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *
         return;
     case P_DIST: store_distribution(s, v, (Distribution *)field, d); return;
     case P_GRAINS: store_grain_list(s, v, scene, d); return;
+    case P_TABLE: store_table(s, v, scene, d); return;
     case P_VEC3: {
         if (!cJSON_IsArray(v) || cJSON_GetArraySize(v) != 3) {
             diag_add(d, s->key, "expected a list of 3 numbers (%s), got %s", unit, got);
@@ -534,6 +644,17 @@ int scene_load(Scene *scene, cJSON **resolved, const char *const *preset, const 
     scene->density = scene->density_dist.mean;
     if (d->count == 0) scene_check(scene, d);
 
+    /* a table read from a file is stored with the scene as its numbers: the run can be redone */
+    const ParamSpec *table = find_spec("fluid.table");
+    if (scene->table_rows > 0 && cJSON_IsString(values[table - param_table])) {
+        cJSON *pairs = cJSON_CreateArray();
+        for (int k = 0; k < scene->table_rows; k++) {
+            double row[2] = {scene->table_z[k], scene->table_u[k]};
+            cJSON_AddItemToArray(pairs, cJSON_CreateDoubleArray(row, 2));
+        }
+        cJSON_Delete(values[table - param_table]);
+        values[table - param_table] = pairs;
+    }
     *resolved = cJSON_CreateObject();
     for (int i = 0; i < param_count; i++) nest(*resolved, param_table[i].key, values[i]);
     return d->count;
@@ -601,6 +722,20 @@ static cJSON *schema_of(const ParamSpec *s)
             cJSON_AddNumberToObject(f, "maximum", s->max);
         }
         cJSON_AddItemToArray(any, obj);
+        break;
+    }
+    case P_TABLE: {
+        cJSON *any = cJSON_AddArrayToObject(p, "oneOf");
+        cJSON *file = cJSON_CreateObject();
+        cJSON_AddStringToObject(file, "type", "string");
+        cJSON_AddItemToArray(any, file);
+        cJSON *pairs = cJSON_CreateObject();
+        cJSON_AddStringToObject(pairs, "type", "array");
+        cJSON *row = cJSON_AddObjectToObject(pairs, "items");
+        cJSON_AddStringToObject(row, "type", "array");
+        cJSON_AddNumberToObject(row, "minItems", 2);
+        cJSON_AddNumberToObject(row, "maxItems", 2);
+        cJSON_AddItemToArray(any, pairs);
         break;
     }
     case P_GRAINS: {

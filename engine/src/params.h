@@ -12,8 +12,9 @@
 #include "scene.h"
 
 /* P_DIST: a number, or {"distribution": "uniform|normal|lognormal", "mean", "std", "min",
- * "max"} (limits apply to every value); P_GRAINS: the list of initial.grains. */
-typedef enum { P_NUMBER, P_INTEGER, P_BOOL, P_CHOICE, P_VEC3, P_DIST, P_GRAINS } ParamType;
+ * "max"} (limits apply to every value); P_GRAINS: the list of initial.grains; P_TABLE: u(z)
+ * as a CSV file name or a list of [z, u] pairs. */
+typedef enum { P_NUMBER, P_INTEGER, P_BOOL, P_CHOICE, P_VEC3, P_DIST, P_GRAINS, P_TABLE } ParamType;
 
 typedef struct ParamSpec {
     const char *key;              /* dotted path, e.g. "particles.diameter" */

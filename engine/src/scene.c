@@ -27,6 +27,9 @@ int scene_check(const Scene *s, Diag *d)
     if (s->profile == PROFILE_LOG && s->roughness / 30.0 >= s->depth)
         diag_add(d, "fluid.roughness", "value %g m is too rough for fluid.depth = %g m; allowed "
                  "below 30 x depth", s->roughness, s->depth);
+    if (s->profile == PROFILE_TABLE && s->table_rows < 2)
+        diag_add(d, "fluid.table", "has %d rows; fluid.profile=table needs at least 2 [z, u] "
+                 "samples", s->table_rows);
     double steps = s->duration / s->dt;
     if (steps > 2e9)
         diag_add(d, "time.dt", "value %g s with time.duration = %g s needs %.3g steps; allowed at "

@@ -9,7 +9,8 @@
 #include <stdbool.h>
 
 /* Choice lists: the order must match the choice strings in params.c. */
-enum FluidProfile { PROFILE_STILL, PROFILE_UNIFORM, PROFILE_LINEAR, PROFILE_LOG, PROFILE_POWER };
+enum FluidProfile { PROFILE_STILL, PROFILE_UNIFORM, PROFILE_LINEAR, PROFILE_LOG, PROFILE_POWER,
+                   PROFILE_TABLE };
 enum DragLaw { DRAG_NONE, DRAG_CONSTANT, DRAG_STOKES, DRAG_SCHILLER_NAUMANN };
 enum BedKind { BED_NONE, BED_FLAT, BED_ROUGH };
 enum TopKind { TOP_WALL, TOP_OPEN };
@@ -50,7 +51,9 @@ typedef struct Scene {
     double shear_velocity;     /* m/s: u* of the log law */
     double roughness;          /* m: Nikuradse k_s of the log law; z0 = k_s/30 */
     double depth;              /* m: flow depth H */
-    double power_exponent;     /* 1/m of the power law u = U (z/H)^(1/m) */
+    double power_exponent;     /* p of the power law u = U (z/H)^p */
+    int table_rows;            /* fluid.table: u(z) samples, z increasing (malloc'd) */
+    double *table_z, *table_u; /* m, m/s */
     /* forces */
     double gravity;            /* m/s^2, acting along -z */
     bool buoyancy;
@@ -59,6 +62,9 @@ typedef struct Scene {
     bool lift;
     double lift_coefficient;   /* CL */
     bool added_mass;
+    bool magnus;               /* Magnus force on a spinning grain */
+    double spin[3];            /* rad/s: every grain's angular velocity at t = 0 */
+    bool spin_decay;           /* viscous torque slows the spin (Stokes rotation) */
     double added_mass_coefficient; /* Cm */
     /* bed */
     int bed_kind;              /* enum BedKind */

@@ -97,6 +97,7 @@ static cJSON *physics_summary(const Scene *s, const Stepper *st)
     cJSON_AddStringToObject(p, "drag", choice_name("forces.drag", ph->drag));
     cJSON_AddBoolToObject(p, "lift", ph->need_lift);
     cJSON_AddBoolToObject(p, "added_mass", s->added_mass);
+    cJSON_AddBoolToObject(p, "magnus", ph->magnus);
     cJSON_AddStringToObject(p, "fluid_profile",
                             ph->need_fluid ? choice_name("fluid.profile", s->profile) : "still");
     cJSON_AddStringToObject(p, "bed", choice_name("bed.kind", s->bed_kind));
@@ -253,6 +254,7 @@ static int run_steps(Run *r)
             t0 = wall_now();
         }
         size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
+        r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
         AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
         double now = wall_now();
         timer_seconds[T_ADVANCE] += now - t0;
@@ -487,6 +489,8 @@ int main(int argc, char **argv)
     grains_free(&run.everyone);
     collider_free(&run.collider);
     free(scene.listed);
+    free(scene.table_z);
+    free(scene.table_u);
     free(args.overrides);
     return finish(code, NULL);
 }

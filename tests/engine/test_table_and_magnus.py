@@ -1,0 +1,100 @@
+"""A velocity profile from a table of u(z) (the entry point for CFD flows) and the Magnus force."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .conftest import RHO_F
+
+SHEAR = ("fluid.velocity=0.5", "fluid.depth=0.1", "time.duration=0.2", "output.interval=0.01")
+
+
+def test_a_linear_table_flies_like_the_linear_profile(sedsim):
+    linear = sedsim("fluid.profile=linear", *SHEAR)
+    table = sedsim("fluid.profile=table", "fluid.table=[[0.05,0.25],[0.1,0.5]]", *SHEAR)
+    assert linear.returncode == 0 and table.returncode == 0, table.stderr
+    assert np.allclose(linear.frames()["position"], table.frames()["position"], rtol=1e-12)
+
+
+def test_a_table_from_a_cfd_csv_is_stored_with_the_scene(sedsim, tmp_path):
+    csv = tmp_path / "sample.csv"
+    csv.write_text("# sampled along a vertical line\nz,U_0,U_1,U_2\n0.001,0.2,0,0\n0.1,0.6,0,0\n")
+    r = sedsim("fluid.profile=table", f"fluid.table={csv}", "time.duration=0.01")
+    assert r.returncode == 0, r.stderr
+    assert r.scene()["fluid"]["table"] == [[0.001, 0.2], [0.1, 0.6]]
+
+
+def test_bad_tables_are_refused(sedsim, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("z,u\n0.01,0.3\nnan,0.4\n")
+    cases = {
+        "fluid.table=[[0.1,0.2],[0.05,0.3]]": "does not increase",
+        "fluid.table=[[0.1]]": "pair",
+        f"fluid.table={bad}": "finite",
+        f"fluid.table={tmp_path / 'missing.csv'}": "cannot open",
+        "fluid.table=[[0.1,0.2]]": "at least 2",
+    }
+    for arg, needle in cases.items():
+        r = sedsim("fluid.profile=table", arg)
+        assert r.returncode == 2, arg
+        assert "fluid.table" in r.stderr and needle in r.stderr, (arg, r.stderr)
+
+
+def test_magnus_force_on_a_spinning_grain(sedsim):
+    d, spin, speed, dt = 1e-3, 300.0, 1.0, 1e-7
+    r = sedsim(
+        "forces.gravity=0",
+        "forces.drag=none",
+        "forces.lift=false",
+        "fluid.profile=still",
+        "bed.kind=none",
+        "forces.magnus=true",
+        f"initial.spin=[0,{-spin},0]",
+        f"particles.diameter={d}",
+        "initial.position=[0,0,0.05]",
+        f"initial.velocity=[{speed},0,0]",
+        "time.integrator=euler",
+        f"time.dt={dt}",
+        f"time.duration={dt}",
+        "output.interval=0",
+    )
+    assert r.returncode == 0, r.stderr
+    accel = r.frames()["velocity"][1, 0, 2] / dt
+    mass = 2650 * math.pi / 6 * d**3
+    # backspin on a grain moving in +x lifts it: (pi/8) rho_f d^3 |omega| |v| / m
+    assert math.isclose(accel, math.pi / 8 * RHO_F * d**3 * spin * speed / mass, rel_tol=1e-9)
+    assert r.timing()["physics"]["magnus"] is True
+
+
+def test_spin_decays_with_the_viscous_torque(sedsim):
+    # The Magnus force is normal to the velocity: the speed stays and the velocity turns at
+    # (pi/8) rho_f d^3 omega(t) / m, with omega(t) = omega0 exp(-60 mu t / (rho_s d^2)).
+    d, spin, t_end = 1e-3, 300.0, 0.05
+    r = sedsim(
+        "forces.gravity=0",
+        "forces.drag=none",
+        "forces.lift=false",
+        "fluid.profile=still",
+        "bed.kind=none",
+        "domain.top=open",
+        "forces.magnus=true",
+        f"initial.spin=[0,{-spin},0]",
+        f"particles.diameter={d}",
+        "initial.position=[0,0,0.05]",
+        "initial.velocity=[1,0,0]",
+        "time.integrator=rk4",
+        "time.dt=1e-6",
+        f"time.duration={t_end}",
+        "output.interval=1e-3",
+    )
+    assert r.returncode == 0, r.stderr
+    fr = r.frames()
+    v = fr["velocity"][:, 0]
+    assert np.allclose(np.linalg.norm(v, axis=1), 1.0, rtol=1e-6)
+    turned = np.unwrap(np.arctan2(v[:, 2], v[:, 0]))
+    k = math.pi / 8 * RHO_F * d**3 / (2650 * math.pi / 6 * d**3)
+    rate = 60 * 1.002e-3 / (2650 * d**2)
+    expected = k * spin * (1 - np.exp(-rate * fr["time"])) / rate
+    assert np.allclose(turned, expected, rtol=2e-3, atol=1e-6)
