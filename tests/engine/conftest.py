@@ -91,3 +91,13 @@ STILL_WATER = (
     "initial.position=[0,0,0]",
     "initial.velocity=[0,0,0]",
 )
+
+# Weightless, in still fluid, without drag, lift, bed or lid: only what a test switches on acts.
+NO_FORCES = (
+    "forces.gravity=0",
+    "forces.drag=none",
+    "forces.lift=false",
+    "fluid.profile=still",
+    "bed.kind=none",
+    "domain.top=open",
+)

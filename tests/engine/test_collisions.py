@@ -9,17 +9,10 @@ import math
 import numpy as np
 import pytest
 
+from .conftest import NO_FORCES
+
 # No fluid, no gravity, no walls: grains alone with their collisions.
-VACUUM = (
-    "fluid.density=0",
-    "forces.gravity=0",
-    "forces.drag=none",
-    "forces.lift=false",
-    "fluid.profile=still",
-    "bed.kind=none",
-    "domain.top=open",
-    "domain.size=[1,1,1]",
-)
+VACUUM = ("fluid.density=0", *NO_FORCES, "domain.size=[1,1,1]")
 
 
 def two_grains(

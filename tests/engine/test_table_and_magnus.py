@@ -6,7 +6,10 @@ import math
 
 import numpy as np
 
-from .conftest import RHO_F
+from .conftest import NO_FORCES, RHO_F
+
+# a spinning grain moving in +x, nothing else acting on it
+SPINNING = (*NO_FORCES, "forces.magnus=true", "initial.position=[0,0,0.05]")
 
 SHEAR = ("fluid.velocity=0.5", "fluid.depth=0.1", "time.duration=0.2", "output.interval=0.01")
 
@@ -45,15 +48,9 @@ def test_bad_tables_are_refused(sedsim, tmp_path):
 def test_magnus_force_on_a_spinning_grain(sedsim):
     d, spin, speed, dt = 1e-3, 300.0, 1.0, 1e-7
     r = sedsim(
-        "forces.gravity=0",
-        "forces.drag=none",
-        "forces.lift=false",
-        "fluid.profile=still",
-        "bed.kind=none",
-        "forces.magnus=true",
+        *SPINNING,
         f"initial.spin=[0,{-spin},0]",
         f"particles.diameter={d}",
-        "initial.position=[0,0,0.05]",
         f"initial.velocity=[{speed},0,0]",
         "time.integrator=euler",
         f"time.dt={dt}",
@@ -73,16 +70,9 @@ def test_spin_decays_with_the_viscous_torque(sedsim):
     # (pi/8) rho_f d^3 omega(t) / m, with omega(t) = omega0 exp(-60 mu t / (rho_s d^2)).
     d, spin, t_end = 1e-3, 300.0, 0.05
     r = sedsim(
-        "forces.gravity=0",
-        "forces.drag=none",
-        "forces.lift=false",
-        "fluid.profile=still",
-        "bed.kind=none",
-        "domain.top=open",
-        "forces.magnus=true",
+        *SPINNING,
         f"initial.spin=[0,{-spin},0]",
         f"particles.diameter={d}",
-        "initial.position=[0,0,0.05]",
         "initial.velocity=[1,0,0]",
         "time.integrator=rk4",
         "time.dt=1e-6",
