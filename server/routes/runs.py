@@ -54,6 +54,14 @@ def owned_run(lab: Lab, who: Caller, run_id: str) -> Run:
     return run
 
 
+def ended_run(lab: Lab, who: Caller, run_id: str, what: str) -> Run:
+    """The caller's run once it has ended: what it wrote is read only then."""
+    run = owned_run(lab, who, run_id)
+    if not run.status.finished:
+        raise HTTPException(409, f"run {run_id} is {run.status.value}; {what} come when it ends")
+    return run
+
+
 @router.post("/runs", status_code=202, response_model=RunOut)
 def submit(body: RunRequest, who: Caller, lab: LabDep) -> Any:
     accepted, errors = check_request(body, lab.engine, lab.settings)
@@ -138,11 +146,10 @@ async def run_events(run_id: RunId, who: Caller, lab: LabDep) -> StreamingRespon
 
 @router.get("/runs/{run_id}/files/{name:path}")
 def download(run_id: RunId, name: str, who: Caller, lab: LabDep) -> FileResponse:
-    run = owned_run(lab, who, run_id)
     if name not in DOWNLOADS:
+        owned_run(lab, who, run_id)
         raise HTTPException(404, f"no download named {name!r}; there are: {', '.join(DOWNLOADS)}")
-    if not run.status.finished:
-        raise HTTPException(409, f"run {run_id} is {run.status.value}; files come when it ends")
+    ended_run(lab, who, run_id, "files")
     try:
         path = download_path(lab.runner.folder(run_id), name)
     except ExportUnavailable as e:
@@ -160,9 +167,7 @@ def trajectory(
     max_grains: Annotated[int, Query(ge=1, le=500)] = MAX_PLOTTED_GRAINS,
 ) -> dict[str, Any]:
     """The stored frames as JSON for the page's plots, thinned to at most max_frames frames."""
-    run = owned_run(lab, who, run_id)
-    if not run.status.finished:
-        raise HTTPException(409, f"run {run_id} is {run.status.value}; frames come when it ends")
+    ended_run(lab, who, run_id, "frames")
     try:
         frames = Frames.read(lab.runner.folder(run_id).h5)
     except ExportUnavailable as e:
