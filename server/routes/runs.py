@@ -140,7 +140,9 @@ async def run_events(run_id: RunId, who: Caller, lab: LabDep) -> StreamingRespon
             await asyncio.sleep(EVENT_POLL_SECONDS)
 
     return StreamingResponse(
-        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
+        stream(),
+        media_type="text/event-stream",
+        headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
     )
 
 
