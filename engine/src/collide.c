@@ -25,7 +25,8 @@ void collider_init(Collider *c, const Scene *s, double largest_diameter)
     c->dt = s->dt;
     for (int k = 0; k < 3; k++) c->length[k] = s->domain_size[k];
     c->periodic_x = true;
-    c->reach = largest_diameter;
+    c->skin = s->collision_skin > 0 ? s->collision_skin : 0.3 * largest_diameter;
+    c->reach = largest_diameter + c->skin; /* the cell size */
 }
 
 void collider_free(Collider *c)
@@ -36,6 +37,11 @@ void collider_free(Collider *c)
     free(c->dvx);
     free(c->dvy);
     free(c->dvz);
+    free(c->list);
+    free(c->list_start);
+    free(c->x_built);
+    free(c->y_built);
+    free(c->z_built);
 }
 
 double soft_contact_time(const Collider *c, double smallest_mass)
@@ -176,7 +182,78 @@ static int add_contact(const Collider *c, const Grains *g, size_t i, size_t j, C
     return n + 1;
 }
 
-void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi)
+/* The neighbour list: for each grain of [lo, hi), every grain within contact distance plus the
+ * skin, found with the cells. Valid until some grain has moved half a skin. */
+static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
+{
+    build_cells(c, g, x_lo, x_hi);
+    size_t own = hi - lo, used = 0;
+    if (own + 1 > c->list_rows) {
+        free(c->list_start), free(c->x_built), free(c->y_built), free(c->z_built);
+        c->list_rows = own + 1;
+        c->list_start = malloc(c->list_rows * sizeof *c->list_start);
+        c->x_built = malloc(c->list_rows * sizeof(double));
+        c->y_built = malloc(c->list_rows * sizeof(double));
+        c->z_built = malloc(c->list_rows * sizeof(double));
+        if (!c->list_start || !c->x_built || !c->y_built || !c->z_built)
+            die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    }
+    for (size_t i = lo; i < hi; i++) {
+        c->list_start[i - lo] = used;
+        c->x_built[i - lo] = g->x[i], c->y_built[i - lo] = g->y[i], c->z_built[i - lo] = g->z[i];
+        long at[3], off[3][3];
+        int count[3];
+        long ix = (long)floor((g->x[i] - x_lo) / c->cell_size[0]);
+        long iy = (long)floor(g->y[i] / c->cell_size[1]);
+        long iz = (long)floor(g->z[i] / c->cell_size[2]);
+        at[0] = ix < 0 ? 0 : ix >= c->ncell[0] ? c->ncell[0] - 1 : ix;
+        at[1] = iy < 0 ? 0 : iy >= c->ncell[1] ? c->ncell[1] - 1 : iy;
+        at[2] = iz < 0 ? 0 : iz >= c->ncell[2] ? c->ncell[2] - 1 : iz;
+        count[0] = axis_offsets(c->ncell[0], at[0], c->periodic_x, off[0]);
+        count[1] = axis_offsets(c->ncell[1], at[1], true, off[1]);
+        count[2] = axis_offsets(c->ncell[2], at[2], false, off[2]);
+        for (int a = 0; a < count[2]; a++)
+            for (int b = 0; b < count[1]; b++)
+                for (int k = 0; k < count[0]; k++) {
+                    long cell = (off[2][a] * c->ncell[1] + off[1][b]) * c->ncell[0] + off[0][k];
+                    for (long p = c->cell_start[cell]; p < c->cell_start[cell + 1]; p++) {
+                        size_t j = c->sorted[p];
+                        if (j == i) continue;
+                        double dx = g->x[j] - g->x[i], dy = min_image(g->y[j] - g->y[i], c->length[1]);
+                        double dz = g->z[j] - g->z[i];
+                        if (c->periodic_x) dx = min_image(dx, c->length[0]);
+                        double range = g->radius[i] + g->radius[j] + c->skin;
+                        if (dx * dx + dy * dy + dz * dz >= range * range) continue;
+                        if (used == c->list_capacity) {
+                            c->list_capacity = 2 * c->list_capacity + 1024;
+                            c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
+                            if (!c->list) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+                        }
+                        c->list[used++] = j;
+                    }
+                }
+    }
+    c->list_start[own] = used;
+    c->list_lo = lo, c->list_hi = hi;
+    c->list_valid = true;
+    c->rebuilds++;
+}
+
+double collider_max_displacement(const Collider *c, const Grains *g)
+{
+    if (!c->list_valid || c->search != SEARCH_CELLS) return 0.0;
+    double worst = 0.0;
+    for (size_t i = c->list_lo; i < c->list_hi; i++) {
+        double dx = min_image(g->x[i] - c->x_built[i - c->list_lo], c->length[0]);
+        double dy = min_image(g->y[i] - c->y_built[i - c->list_lo], c->length[1]);
+        double dz = g->z[i] - c->z_built[i - c->list_lo];
+        double d2 = dx * dx + dy * dy + dz * dz;
+        if (d2 > worst) worst = d2;
+    }
+    return sqrt(worst);
+}
+
+void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     if (c->model == COLLIDE_NONE || g->n < 2) return;
     if (g->capacity > c->dv_capacity) {
@@ -190,40 +267,20 @@ void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi)
         if (!c->dvx || !c->dvy || !c->dvz) die(EXIT_INTERNAL, "out of memory for collisions");
         c->dv_capacity = cap;
     }
-    if (c->search == SEARCH_CELLS) build_cells(c, g, x_lo, x_hi);
+    const bool cells = c->search == SEARCH_CELLS;
+    if (cells && (!c->list_valid || c->list_lo != lo || c->list_hi != hi))
+        build_list(c, g, lo, hi, x_lo, x_hi);
     long contacts = 0;
     double max_overlap = 0.0;
-    /* visit grains cell by cell, so that neighbouring grains' cells are still in cache */
-    const bool by_cell = c->search == SEARCH_CELLS;
-    for (size_t q = 0; q < g->n; q++) {
-        size_t i = by_cell ? c->sorted[q] : q;
-        if (i >= g->n_own) continue; /* a halo copy: its owner computes it */
+    for (size_t i = lo; i < hi; i++) {
         Contact list[MAX_CONTACTS];
         int n = 0;
-        if (c->search == SEARCH_ALL_PAIRS) {
+        if (cells) {
+            for (size_t p = c->list_start[i - lo]; p < c->list_start[i - lo + 1]; p++)
+                n = add_contact(c, g, i, c->list[p], list, n, &max_overlap);
+        } else { /* all pairs: the lesson's loop */
             for (size_t j = 0; j < g->n; j++)
                 if (j != i) n = add_contact(c, g, i, j, list, n, &max_overlap);
-        } else {
-            long cell = 0, at[3], off[3][3];
-            int count[3];
-            long ix = (long)floor((g->x[i] - x_lo) / c->cell_size[0]);
-            long iy = (long)floor(g->y[i] / c->cell_size[1]);
-            long iz = (long)floor(g->z[i] / c->cell_size[2]);
-            at[0] = ix < 0 ? 0 : ix >= c->ncell[0] ? c->ncell[0] - 1 : ix;
-            at[1] = iy < 0 ? 0 : iy >= c->ncell[1] ? c->ncell[1] - 1 : iy;
-            at[2] = iz < 0 ? 0 : iz >= c->ncell[2] ? c->ncell[2] - 1 : iz;
-            count[0] = axis_offsets(c->ncell[0], at[0], c->periodic_x, off[0]);
-            count[1] = axis_offsets(c->ncell[1], at[1], true, off[1]);
-            count[2] = axis_offsets(c->ncell[2], at[2], false, off[2]);
-            for (int a = 0; a < count[2]; a++)
-                for (int b = 0; b < count[1]; b++)
-                    for (int k = 0; k < count[0]; k++) {
-                        cell = (off[2][a] * c->ncell[1] + off[1][b]) * c->ncell[0] + off[0][k];
-                        for (long p = c->cell_start[cell]; p < c->cell_start[cell + 1]; p++) {
-                            size_t j = c->sorted[p];
-                            if (j != i) n = add_contact(c, g, i, j, list, n, &max_overlap);
-                        }
-                    }
         }
         if (n > 1) qsort(list, (size_t)n, sizeof list[0], by_partner);
         double sx = 0.0, sy = 0.0, sz = 0.0;
@@ -231,13 +288,16 @@ void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi)
         c->dvx[i] = sx, c->dvy[i] = sy, c->dvz[i] = sz;
         contacts += n;
     }
-    for (size_t i = 0; i < g->n_own; i++) g->vx[i] += c->dvx[i], g->vy[i] += c->dvy[i], g->vz[i] += c->dvz[i];
-    c->contacts = contacts / 2;
+    for (size_t i = lo; i < hi; i++) g->vx[i] += c->dvx[i], g->vy[i] += c->dvy[i], g->vz[i] += c->dvz[i];
+    c->contacts = contacts;
     c->max_overlap = max_overlap;
 }
 
-void collider_sort_grains(const Collider *c, Grains *g)
+void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)
 {
-    if (c->model == COLLIDE_NONE || c->search != SEARCH_CELLS || !c->sorted) return;
+    c->list_valid = false;
+    if (c->model == COLLIDE_NONE || c->search != SEARCH_CELLS) return;
+    g->n = g->n_own; /* halo copies, if any, are refreshed afterwards */
+    build_cells(c, g, x_lo, x_hi);
     grains_reorder(g, c->sorted, g->n);
 }

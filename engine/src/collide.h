@@ -1,7 +1,6 @@
 /* collide.h: grain-grain collisions, found with linked cells or by checking all pairs.
  *
- * All impulses (or soft-contact kicks) of a step are computed from the state after the
- * advance, each pair in the order lower id first, and each grain sums its partners' shares in
+ * All impulses (or soft-contact kicks) of a step are computed from the state at its start, each pair in the order lower id first, and each grain sums its partners' shares in
  * partner-id order. So the result does not depend on how grains are stored or split over ranks:
  * serial, replicated and domain runs agree to round-off, and cells and all-pairs agree exactly. */
 #ifndef SEDSIM_COLLIDE_H
@@ -22,7 +21,8 @@ typedef struct Collider {
     double dt;
     double length[3];          /* box, m */
     bool periodic_x;           /* false in domain mode on several ranks: halos stand in */
-    double reach;              /* largest contact distance, m: the cell size */
+    double skin;               /* m: the neighbour list holds pairs this much beyond contact */
+    double reach;              /* largest contact distance plus the skin, m: the cell size */
     /* cells: grains sorted by cell (counting sort, rebuilt each step) */
     long ncell[3];
     double origin_x, cell_size[3];
@@ -30,6 +30,12 @@ typedef struct Collider {
     long *cell_start, *cell_of;
     size_t *sorted;
     double *dvx, *dvy, *dvz;
+    /* the neighbour list of grains list_lo..list_hi-1 and where they stood when it was built */
+    bool list_valid;
+    size_t list_lo, list_hi, list_rows, list_capacity;
+    size_t *list_start, *list;
+    double *x_built, *y_built, *z_built;
+    long rebuilds;
     /* what the last step found */
     long contacts;
     double max_overlap;        /* m */
@@ -41,12 +47,18 @@ void collider_free(Collider *c);
 /* Shortest duration of a soft contact between the lightest grains, s (INFINITY if not soft). */
 double soft_contact_time(const Collider *c, double smallest_mass);
 
-/* Applies this step's collisions to grains 0..g->n_own-1, with grains n_own..n-1 as halo
- * partners. x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). */
-void collide_grains(Collider *c, Grains *g, double x_lo, double x_hi);
+/* Applies this step's collisions to grains lo..hi-1; every grain held (own and halo copies) is a
+ * partner. x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). The cells
+ * search keeps a neighbour list (pairs within contact distance plus the skin), rebuilt when it
+ * is marked invalid or the range changes. */
+void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, double x_hi);
 
-/* Stores the own grains in the order of the cells of the last collide_grains (cells search
- * only), so that neighbours sit together in memory. Drops the halo copies. */
-void collider_sort_grains(const Collider *c, Grains *g);
+/* How far a grain of the list has moved since the list was built, m. Once some grain (on any
+ * rank) has moved half a skin, a pair may have come into contact unlisted: rebuild. */
+double collider_max_displacement(const Collider *c, const Grains *g);
+
+/* Stores the own grains in cell order, so that neighbours sit together in memory, and marks
+ * the neighbour list invalid. Drops the halo copies (refresh them afterwards). */
+void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi);
 
 #endif

@@ -28,6 +28,7 @@ void stepper_init(Stepper *st, const Scene *s)
     st->bed_tangential_restitution = s->bed_tangential_restitution;
     st->length_x = s->domain_size[0];
     st->length_y = s->domain_size[1];
+    st->wrap_x = true;
     st->max_speed = s->max_speed;
     st->top = s->top == TOP_WALL ? s->domain_size[2] : INFINITY;
     st->bed_grain_diameter = bed_grain_size(s);
@@ -173,7 +174,7 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
             bed_rough_contact(x, v, g->radius[i], st->bed_grain_diameter, st->bed_spacing_x,
                               st->bed_spacing_y, st->bed_restitution);
         top_wall_contact(x, v, g->radius[i], st->top, st->bed_restitution);
-        wrap(&x[0], &g->image_x[i], st->length_x);
+        if (st->wrap_x) wrap(&x[0], &g->image_x[i], st->length_x);
         wrap(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];
         g->vx[i] = v[0], g->vy[i] = v[1], g->vz[i] = v[2];

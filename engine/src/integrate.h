@@ -18,6 +18,7 @@ typedef struct Stepper {
     int bed_kind;            /* enum BedKind */
     double bed_restitution, bed_tangential_restitution;
     double length_x, length_y; /* periodic box, m */
+    bool wrap_x;             /* false in domain mode: grains are wrapped when they migrate */
     double top;              /* m: height of the lid, or INFINITY when open */
     double bed_grain_diameter, bed_spacing_x, bed_spacing_y; /* rough bed, m */
     double max_speed;        /* m/s */

@@ -20,6 +20,10 @@ typedef struct Buffer {
 } Buffer;
 
 static Buffer to_left, to_right, received;
+/* The halo's make-up from the last par_exchange_halo: which own grains went left and right
+ * (their indices; the halo is refreshed in place until grains are moved or reordered). */
+static size_t *halo_left, *halo_right, n_halo_left, n_halo_right, halo_capacity;
+
 static void buffer_push(Buffer *b, const double *values, size_t n);
 
 void par_init(int *argc, char ***argv)
@@ -31,6 +35,8 @@ void par_init(int *argc, char ***argv)
 
 void par_finalize(void)
 {
+    free(halo_left);
+    free(halo_right);
     free(to_left.data);
     free(to_right.data);
     free(received.data);
@@ -162,6 +168,12 @@ size_t par_migrate(Grains *g, const Slab *slab)
     double width = slab->length_x / size_;
     int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
     for (size_t i = 0; i < g->n_own;) {
+        /* between migrations a grain may stray outside the box: wrap it now */
+        if (g->x[i] >= slab->length_x || g->x[i] < 0.0) {
+            double shift = floor(g->x[i] / slab->length_x);
+            g->x[i] -= shift * slab->length_x;
+            g->image_x[i] += (int32_t)shift;
+        }
         double x = g->x[i];
         if (x >= slab->lo && x < slab->hi) {
             i++;
@@ -185,10 +197,23 @@ size_t par_migrate(Grains *g, const Slab *slab)
     return first_new;
 }
 
+
+static void remember(size_t **list, size_t *n, size_t i)
+{
+    if (*n == halo_capacity || !*list) {
+        halo_capacity = 2 * halo_capacity + 1024;
+        halo_left = realloc(halo_left, halo_capacity * sizeof *halo_left);
+        halo_right = realloc(halo_right, halo_capacity * sizeof *halo_right);
+        if (!halo_left || !halo_right) die(EXIT_INTERNAL, "out of memory for the halo lists");
+    }
+    (*list)[(*n)++] = i;
+}
+
 void par_exchange_halo(Grains *g, const Slab *slab)
 {
     g->n = g->n_own;
     if (size_ == 1) return;
+    n_halo_left = n_halo_right = 0;
     for (size_t i = 0; i < g->n_own; i++) {
         double p[HALO] = {(double)g->id[i], g->x[i], g->y[i], g->z[i], g->vx[i], g->vy[i],
                           g->vz[i], g->radius[i], g->mass[i]};
@@ -196,10 +221,12 @@ void par_exchange_halo(Grains *g, const Slab *slab)
         if (x < slab->lo + slab->halo) { /* to the left; rank 0's left is across the boundary */
             p[1] = x + (rank_ == 0 ? slab->length_x : 0.0);
             buffer_push(&to_left, p, HALO);
+            remember(&halo_left, &n_halo_left, i);
         }
         if (x >= slab->hi - slab->halo) {
             p[1] = x - (rank_ == size_ - 1 ? slab->length_x : 0.0);
             buffer_push(&to_right, p, HALO);
+            remember(&halo_right, &n_halo_right, i);
         }
     }
     shift_exchange();
@@ -210,6 +237,34 @@ void par_exchange_halo(Grains *g, const Slab *slab)
         size_t i = g->n++;
         g->id[i] = (int64_t)p[0], g->x[i] = p[1], g->y[i] = p[2], g->z[i] = p[3];
         g->vx[i] = p[4], g->vy[i] = p[5], g->vz[i] = p[6], g->radius[i] = p[7], g->mass[i] = p[8];
+    }
+}
+
+enum { MOTION = 6 };
+
+void par_refresh_halo(Grains *g, const Slab *slab)
+{
+    if (size_ == 1) return;
+    double shift_left = rank_ == 0 ? slab->length_x : 0.0;
+    double shift_right = rank_ == size_ - 1 ? -slab->length_x : 0.0;
+    for (int side = 0; side < 2; side++) {
+        const size_t *list = side ? halo_right : halo_left;
+        size_t n = side ? n_halo_right : n_halo_left;
+        double shift = side ? shift_right : shift_left;
+        for (size_t k = 0; k < n; k++) {
+            size_t i = list[k];
+            double p[MOTION] = {g->x[i] + shift, g->y[i], g->z[i], g->vx[i], g->vy[i], g->vz[i]};
+            buffer_push(side ? &to_right : &to_left, p, MOTION);
+        }
+    }
+    shift_exchange();
+    size_t copies = received.count / MOTION;
+    if (g->n_own + copies != g->n)
+        die(EXIT_INTERNAL, "halo of %zu grains refreshed with %zu", g->n - g->n_own, copies);
+    for (size_t k = 0; k < copies; k++) {
+        const double *p = received.data + MOTION * k;
+        size_t i = g->n_own + k;
+        g->x[i] = p[0], g->y[i] = p[1], g->z[i] = p[2], g->vx[i] = p[3], g->vy[i] = p[4], g->vz[i] = p[5];
     }
 }
 

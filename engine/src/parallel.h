@@ -25,13 +25,17 @@ typedef struct Slab {
     double halo;       /* m: grains this close to a slab face are copied to the neighbour */
 } Slab;
 
-/* Sends own grains that left the slab to the neighbour that owns them. Returns the index of the
+/* Wraps own grains into the periodic box, then sends those that left the slab to the neighbour
+ * that owns them. Returns the index of the
  * first arrival (arrivals are g->n_own - that index; their force constants are to be derived).
  * Halo copies are dropped. */
 size_t par_migrate(Grains *g, const Slab *slab);
 /* Appends copies of the neighbours' grains within `halo` of this slab (x shifted across the
  * periodic boundary) after the own grains. */
 void par_exchange_halo(Grains *g, const Slab *slab);
+/* Sends the current positions and velocities of the same grains as the last
+ * par_exchange_halo, into the same halo slots (between neighbour-list rebuilds). */
+void par_refresh_halo(Grains *g, const Slab *slab);
 /* Gathers every rank's own grains to rank 0 into `all` (indexed by id; rank 0 only) and checks
  * that each id arrives exactly once. */
 void par_gather_grains(const Grains *g, Grains *all);

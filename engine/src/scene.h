@@ -76,6 +76,7 @@ typedef struct Scene {
     double collision_restitution;
     int collision_search;      /* enum CollisionSearch */
     double contact_stiffness;  /* N/m, soft contacts */
+    double collision_skin;     /* m: neighbour-list margin (0: 0.3 x the largest diameter) */
     /* domain */
     double domain_size[3];     /* m; periodic in x and y */
     int top;                   /* enum TopKind: the lid at z = Lz */

@@ -211,58 +211,83 @@ static void progress(const Run *r, long step)
     fflush(stdout);
 }
 
-/* After the advance: share the new state (replicated), or move grains between slabs and
- * refresh the halos (domain). */
-static void exchange(Run *r)
+/* x range the cells cover: the whole box, or the slab and its halos (domain mode). */
+static void cell_range(const Run *r, double *x_lo, double *x_hi)
 {
-    if (par_size() == 1) return;
-    double t0 = wall_now();
-    par_barrier();
-    timer_add(T_WAIT, t0);
-    t0 = wall_now();
+    *x_lo = r->domain ? r->slab.lo - r->slab.halo : 0.0;
+    *x_hi = r->domain ? r->slab.hi + r->slab.halo : r->scene->domain_size[0];
+}
+
+/* Regroups the grains: move them to the slab that owns them (domain), store them in cell
+ * order, and rebuild the halos. The neighbour list is rebuilt at the next collision phase. */
+static void regroup(Run *r)
+{
+    Grains *g = &r->grains;
+    double x_lo, x_hi;
+    cell_range(r, &x_lo, &x_hi);
     if (r->domain) {
-        size_t first_new = par_migrate(&r->grains, &r->slab);
-        forces_grain_constants(r->scene, &r->grains, first_new, r->grains.n_own);
-        if (r->collider.model != COLLIDE_NONE) par_exchange_halo(&r->grains, &r->slab);
-    } else {
-        par_allgather_state(&r->grains);
+        size_t first_new = par_migrate(g, &r->slab);
+        forces_grain_constants(r->scene, g, first_new, g->n_own);
     }
-    timer_add(T_TRANSFER, t0);
+    collider_sort_grains(&r->collider, g, x_lo, x_hi);
+    if (r->domain) par_exchange_halo(g, &r->slab);
+    else par_share(g->n, par_rank(), &r->lo, &r->hi);
+}
+
+/* After the advance: share the new state (replicated) or refresh the halos (domain); regroup
+ * when the neighbour list is due. */
+static void exchange(Run *r, bool regroup_due)
+{
+    const bool collide = r->collider.model != COLLIDE_NONE;
+    if (par_size() > 1) {
+        double t0 = wall_now();
+        par_barrier();
+        timer_add(T_WAIT, t0);
+        t0 = wall_now();
+        if (!r->domain) par_allgather_state(&r->grains);
+        else if (!collide || regroup_due) {
+            size_t first_new = par_migrate(&r->grains, &r->slab);
+            forces_grain_constants(r->scene, &r->grains, first_new, r->grains.n_own);
+        } else par_refresh_halo(&r->grains, &r->slab);
+        timer_add(T_TRANSFER, t0);
+    }
+    if (collide && regroup_due) {
+        double t0 = wall_now();
+        regroup(r);
+        timer_add(T_COLLIDE, t0);
+    }
 }
 
 /* The time step, phase by phase: collisions (from the state at the start of the step), the
- * advance of each grain, the exchange between ranks, the checks, the output. Returns an exit
+ * advance of each grain, the checks, the exchange between ranks, the output. Returns an exit
  * code. */
 static int run_steps(Run *r)
 {
     Grains *g = &r->grains;
-    double x_lo = r->domain ? r->slab.lo - r->slab.halo : 0.0;
-    double x_hi = r->domain ? r->slab.hi + r->slab.halo : r->scene->domain_size[0];
+    double x_lo, x_hi;
+    cell_range(r, &x_lo, &x_hi);
     const bool collide = r->collider.model != COLLIDE_NONE;
     if (write_frame(r, 0) != 0) return EXIT_OUTPUT;
+    if (collide) regroup(r);
     for (long step = 1; step <= r->steps; step++) {
+        size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
         double t0 = wall_now();
         if (collide) {
-            collide_grains(&r->collider, g, x_lo, x_hi);
-            /* now and then, store grains in cell order: neighbours then share cache lines.
-             * Every rank holding all grains sorts them alike, so shares and results stay. */
-            if (step % 25 == 1 && !r->domain) {
-                collider_sort_grains(&r->collider, g);
-                par_share(g->n, par_rank(), &r->lo, &r->hi);
-            }
+            collide_grains(&r->collider, g, lo, hi, x_lo, x_hi);
             timer_add(T_COLLIDE, t0);
             t0 = wall_now();
         }
-        size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
         AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
         double now = wall_now();
         timer_seconds[T_ADVANCE] += now - t0;
 
-        /* checks: one reduction for the fastest grain and the first blown-up id */
-        double check[2] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY};
+        /* checks, in one reduction: the fastest grain, the first blown-up id, and how far a
+         * grain moved since the neighbour list was built */
+        double check[3] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
+                           collide ? collider_max_displacement(&r->collider, g) : 0.0};
         if (par_size() > 1) {
-            par_max_doubles(check, 2);
+            par_max_doubles(check, 3);
             timer_add(T_TRANSFER, now);
         }
         if (check[1] > -INFINITY) {
@@ -275,7 +300,7 @@ static int run_steps(Run *r)
             if (par_rank() == 0) report_fast_collisions(r, step, check[0]);
             return EXIT_BLOWUP;
         }
-        exchange(r);
+        exchange(r, check[2] > 0.5 * r->collider.skin);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;
         progress(r, step);
@@ -373,14 +398,16 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
 
     double width = s->domain_size[0] / size;
     r->slab = (Slab){rank * width, rank == size - 1 ? s->domain_size[0] : (rank + 1) * width,
-                     s->domain_size[0], 1.001 * largest};
+                     s->domain_size[0], 1.001 * c->reach};
     if (width < 2.0 * r->slab.halo)
         diag_add(d, "parallel.mode", "domain: %d ranks cut domain.size x = %g m into slabs of %g m, "
-                 "narrower than two grain diameters (%g m); allowed up to %d ranks, or "
+                 "narrower than twice a grain diameter plus the neighbour-list skin (%g m); "
+                 "allowed up to %d ranks, or "
                  "parallel.mode=replicated", size, s->domain_size[0], width, 2.0 * r->slab.halo,
                  (int)floor(s->domain_size[0] / (2.0 * r->slab.halo)));
     if (d->count) return d->count;
     c->periodic_x = false;
+    r->stepper.wrap_x = false;
     /* keep this slab's grains (positions start inside the box; wrap the rest first) */
     size_t kept = 0;
     for (size_t i = 0; i < g->n; i++) {
@@ -391,7 +418,6 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
     }
     grains_alloc(&r->everyone, rank == 0 ? g->n : 0);
     g->n = g->n_own = kept;
-    if (c->model != COLLIDE_NONE) par_exchange_halo(g, &r->slab);
     return d->count;
 }
 
