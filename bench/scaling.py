@@ -77,12 +77,12 @@ LAMMPS_DRAGS = {
 CAVEATS = """## Caveats
 
 - The machine has 2 cores shared with other work (builds, tests); LAMMPS reported 30-100 % CPU use
-  in its own runs, so single points can be off by a factor 2. At N = 1e6 only 3 steps are timed.
+  in its own runs, so single points can be off by a factor 2. At N = 1e6 only 10 steps are timed,
+  and sedsim's first step builds the neighbour list (later ones reuse it until grains have moved
+  half a skin), so short runs at large N carry that build.
 - On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
   the replicated and domain rows at 1 rank run the same code: their difference is noise.
-- sedsim's timing.json `ns_per_particle_step` for parallel.mode=domain on 2 ranks is about twice
-  wall_seconds / (N steps) (per core), for replicated it equals it; this table always uses
-  wall_seconds / (N steps).
+- This table always uses wall_seconds / (N steps), not a per-core figure.
 """
 
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
@@ -131,8 +131,8 @@ def box(n: int) -> tuple[float, float, float]:
 
 def steps_for(n: int, quick: bool) -> int:
     """Steps so that each point costs about the same particle-steps (1-20 s of wall time)."""
-    budget = 2e5 if quick else 2e6
-    return int(min(2000, max(3, round(budget / n))))
+    budget = 2e5 if quick else 1e7
+    return int(min(2000, max(10, round(budget / n))))
 
 
 def repeats_for(n: int, quick: bool) -> int:
