@@ -11,7 +11,7 @@ from fastapi import FastAPI
 
 from server import errors
 from server.lab import Lab
-from server.routes import runs, session, web
+from server.routes import exercises, runs, session, sweeps, web
 from server.settings import Settings
 
 log = logging.getLogger("sedlab")
@@ -45,5 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(errors.BodyLimit, limit=settings.max_body_bytes)
     app.include_router(session.router)
     app.include_router(runs.router)
+    app.include_router(sweeps.router)
+    app.include_router(exercises.router)
     app.include_router(web.router)
     return app

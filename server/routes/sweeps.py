@@ -1,0 +1,124 @@
+"""Scaling sweeps: submit a grid of runs, follow it, read its timing table, download it."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Path, Request
+from fastapi.responses import FileResponse, JSONResponse
+
+from server.auth import Caller
+from server.errors import field_errors_response
+from server.sweeps import SWEEP_FILES, Sweep, SweepManager, SweepRequest
+
+
+@asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Inside the app's own lifespan: the sweeps stop queueing before the runner stops."""
+    manager = SweepManager(app.state.lab)
+    app.state.sweeps = manager
+    manager.start()
+    try:
+        yield
+    finally:
+        manager.stop()
+
+
+router = APIRouter(prefix="/api", tags=["sweeps"], lifespan=lifespan)
+SweepId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="sweep id")]
+
+
+def get_sweeps(request: Request) -> SweepManager:
+    return request.app.state.sweeps
+
+
+Sweeps = Annotated[SweepManager, Depends(get_sweeps)]
+
+
+def sweep_out(manager: SweepManager, sweep: Sweep, with_table: bool = True) -> dict[str, Any]:
+    base = f"/api/sweeps/{sweep.id}"
+    done = max(0, sweep.next - (0 if sweep.done else 1))  # the one in the queue is not done
+    out: dict[str, Any] = {
+        "id": sweep.id,
+        "owner": sweep.owner,
+        "label": sweep.label,
+        "status": sweep.status,
+        "message": sweep.message,
+        "created": sweep.created,
+        "finished": sweep.finished,
+        "cores": sweep.cores,
+        "request": sweep.request,
+        "runs_total": len(sweep.points),
+        "runs_done": done,
+        "progress": done / len(sweep.points),
+        "points": [
+            {
+                "mode": p.mode,
+                "grains": p.grains,
+                "ranks": p.ranks,
+                "repeat": p.repeat,
+                "run": p.run_id,
+            }  # fmt: skip
+            for p in sweep.points
+        ],
+        "links": {
+            "self": base,
+            "cancel": base,
+            "files": {name: f"{base}/files/{name}" for name in SWEEP_FILES},
+        },
+    }
+    if with_table:
+        out["table"] = manager.table(sweep).to_dict()
+    return out
+
+
+def owned(manager: SweepManager, who: Caller, sweep_id: str) -> Sweep:
+    sweep = manager.get(sweep_id)
+    if sweep is None or not who.may_see(sweep.owner):
+        raise HTTPException(404, f"no sweep {sweep_id} of yours")
+    return sweep
+
+
+@router.post("/sweeps", status_code=202)
+def submit_sweep(body: SweepRequest, who: Caller, manager: Sweeps) -> Any:
+    sweep, errors = manager.submit(who.name, body)
+    if sweep is None:
+        return field_errors_response(errors)
+    return JSONResponse(sweep_out(manager, sweep), status_code=202)
+
+
+@router.get("/sweeps")
+def list_sweeps(who: Caller, manager: Sweeps) -> list[dict[str, Any]]:
+    """Your sweeps, oldest first (every sweep for the instructor), without their tables."""
+    owner = None if who.instructor else who.name
+    return [sweep_out(manager, s, with_table=False) for s in manager.list(owner)]
+
+
+@router.get("/sweeps/{sweep_id}")
+def get_sweep(sweep_id: SweepId, who: Caller, manager: Sweeps) -> dict[str, Any]:
+    """The sweep and its timing table so far (final once the status is not running)."""
+    return sweep_out(manager, owned(manager, who, sweep_id))
+
+
+@router.delete("/sweeps/{sweep_id}", status_code=202)
+def cancel_sweep(sweep_id: SweepId, who: Caller, manager: Sweeps) -> dict[str, Any]:
+    sweep = owned(manager, who, sweep_id)
+    if sweep.done:
+        raise HTTPException(409, f"sweep {sweep_id} has already ended ({sweep.status})")
+    manager.cancel(sweep_id, who.name)
+    return sweep_out(manager, sweep)
+
+
+@router.get("/sweeps/{sweep_id}/files/{name:path}")
+def sweep_file(sweep_id: SweepId, name: str, who: Caller, manager: Sweeps) -> FileResponse:
+    sweep = owned(manager, who, sweep_id)
+    if name not in SWEEP_FILES:
+        raise HTTPException(404, f"no download named {name!r}; there are: {', '.join(SWEEP_FILES)}")
+    try:
+        path = manager.file(sweep, name)
+    except ValueError as e:
+        raise HTTPException(409, str(e)) from e
+    filename = f"sweep-{sweep_id[:8]}-{name.replace('/', '-')}"
+    return FileResponse(path, media_type=SWEEP_FILES[name], filename=filename)

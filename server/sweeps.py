@@ -1,0 +1,436 @@
+"""Scaling sweeps: a grid of rank counts x grain counts (x modes) x repeats, one run per point.
+
+A sweep puts its runs into the normal queue one at a time, so that its points never time each
+other; the table (sedlab.scaling) is made from the runs' timing.json as they finish. Each sweep is
+one JSON file under var/sweeps/, so a restarted service carries on with the points left.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import os
+import tempfile
+import threading
+import time
+import uuid
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from sedlab.figures import FIGURES, FORMATS, write_figure
+from sedlab.scaling import Sample, Table, build_table
+from server.lab import Lab
+from server.models import FieldError, RunRequest, RunStatus
+from server.store import Run
+from server.validation import check_request
+
+log = logging.getLogger("sedlab.sweeps")
+MAX_RUNS = 240  # points x repeats of one sweep
+TICK_SECONDS = 0.2
+
+# name: (media type, what it is made from)
+SWEEP_FILES: dict[str, str] = {
+    "table.json": "application/json",
+    "table.csv": "text/csv",
+    "fits.csv": "text/csv",
+    "weak.csv": "text/csv",
+    **{f"figures/{n}.{fmt}": media for n in FIGURES for fmt, media in FORMATS.items()},
+}
+
+
+class SweepRequest(BaseModel):
+    """A timing study: the same scene at every rank count and grain count, repeated."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    scene: dict[str, Any] = Field(default_factory=dict, description="engine keys, as for a run")
+    ranks: list[int] = Field(default=[1, 2], min_length=1, max_length=16)
+    grains: list[int] = Field(default=[200, 400], min_length=1, max_length=16)
+    modes: list[str] = Field(
+        default=["replicated"], min_length=1, max_length=2, description="parallel.mode values"
+    )
+    repeats: int = Field(
+        default=3, ge=1, le=10, description="runs per point; the table has medians"
+    )
+    oversubscribe: bool = Field(
+        default=True, description="run points with more ranks than cores (marked in the table)"
+    )
+    box: str = Field(
+        default="fixed",
+        pattern="^(fixed|scaled)$",
+        description="fixed: the scene's box for every grain count; scaled: x and y grow with "
+        "sqrt(N / the scene's particles.count), keeping grains per bed area",
+    )
+    wall_seconds: float | None = Field(default=None, gt=0, description="limit per run")
+    label: str = Field(default="", max_length=200)
+
+    @field_validator("ranks", "grains")
+    @classmethod
+    def _positive_unique(cls, v: list[int]) -> list[int]:
+        if any(x < 1 for x in v):
+            raise ValueError("every entry must be at least 1")
+        return sorted(set(v))
+
+    @field_validator("modes")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        return list(dict.fromkeys(v))
+
+    @property
+    def runs(self) -> int:
+        return len(self.ranks) * len(self.grains) * len(self.modes) * self.repeats
+
+
+@dataclass
+class Point:
+    mode: str
+    grains: int
+    ranks: int
+    repeat: int
+    run_id: str | None = None
+
+
+@dataclass
+class Sweep:
+    id: str
+    owner: str
+    label: str
+    created: float
+    cores: int
+    request: dict[str, Any]
+    scenes: dict[str, dict[str, Any]]  # "mode/grains" -> the engine's resolved scene
+    points: list[Point]
+    wall_seconds: float
+    steps: dict[str, int]
+    status: str = "running"  # running, succeeded, failed, cancelled
+    finished: float | None = None
+    message: str = ""
+    next: int = 0  # index of the point to queue next
+    failures: int = field(default=0)
+
+    @property
+    def done(self) -> bool:
+        return self.status != "running"
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> Sweep:
+        data = json.loads(text)
+        data["points"] = [Point(**p) for p in data["points"]]
+        return cls(**data)
+
+
+def scene_for(request: SweepRequest, grains: int, mode: str) -> dict[str, Any]:
+    """The request's scene at one grain count and mode (box scaled when asked)."""
+    scene = copy.deepcopy(request.scene)
+    particles = scene.setdefault("particles", {})
+    base = int(particles.get("count", 1))
+    particles["count"] = grains
+    scene.setdefault("parallel", {})["mode"] = mode
+    if request.box == "scaled":
+        size = list(scene.setdefault("domain", {}).get("size", [1, 0.1, 0.1]))
+        grow = math.sqrt(grains / max(1, base))
+        scene["domain"]["size"] = [size[0] * grow, size[1] * grow, size[2]]
+    return scene
+
+
+def samples_of(lab: Lab, sweep: Sweep) -> list[Sample]:
+    """One Sample per finished run of the sweep, with whether another run overlapped it."""
+    runs = {r.id: r for r in lab.store.list()}
+    out = []
+    for pt in sweep.points:
+        run = runs.get(pt.run_id or "")
+        if run is None or not run.status.finished:
+            continue
+        timing = run.timing or {}
+        per = timing.get("per_rank") or []
+        ok = run.status is RunStatus.SUCCEEDED and "wall_seconds" in timing
+
+        def mean(key: str, per: list[dict[str, Any]] = per) -> float | None:
+            values = [r[key] for r in per if key in r]
+            return sum(values) / len(values) if values else None
+
+        out.append(
+            Sample(
+                mode=pt.mode,
+                ranks=pt.ranks,
+                grains=pt.grains,
+                repeat=pt.repeat,
+                wall_seconds=float(timing["wall_seconds"]) if ok else None,
+                compute_seconds=mean("compute_seconds") if ok else None,
+                communication_seconds=mean("communication_seconds") if ok else None,
+                elapsed_seconds=(run.finished - run.started)
+                if ok and run.started and run.finished
+                else None,
+                status=run.status.value,
+                shared=_overlapped(run, runs.values()),
+                run_id=run.id,
+            )
+        )
+    return out
+
+
+def _overlapped(run: Run, runs: Any) -> bool:
+    if run.started is None or run.finished is None:
+        return False
+    return any(
+        o.id != run.id
+        and o.started is not None
+        and o.started < run.finished
+        and (o.finished is None or o.finished > run.started)
+        for o in runs
+    )
+
+
+class SweepManager:
+    """Holds the sweeps, queues each one's next run when its previous one ends."""
+
+    def __init__(self, lab: Lab) -> None:
+        self.lab = lab
+        self.dir = lab.settings.var_dir / "sweeps"
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._sweeps: dict[str, Sweep] = {}
+        for path in sorted(self.dir.glob("*/sweep.json")):
+            try:
+                sweep = Sweep.from_json(path.read_text())
+            except (OSError, ValueError, TypeError) as e:
+                log.warning("skipping sweep file %s: %s", path, e)
+                continue
+            self._sweeps[sweep.id] = sweep
+        self._thread = threading.Thread(target=self._loop, name="sedlab-sweeps", daemon=True)
+
+    # life cycle
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+
+    # requests
+    def submit(self, owner: str, req: SweepRequest) -> tuple[Sweep | None, list[FieldError]]:
+        errors = self._limits(owner, req)
+        if errors:
+            return None, errors
+        s = self.lab.settings
+        top = max(req.ranks)
+        scenes, steps, walls = {}, {}, []
+        for mode in req.modes:
+            for grains in req.grains:
+                where = f"grains={grains}, mode={mode}"
+                run_req = RunRequest(
+                    scene=scene_for(req, grains, mode),
+                    ranks=top,
+                    oversubscribe=req.oversubscribe,
+                    wall_seconds=req.wall_seconds,
+                )
+                accepted, errs = check_request(run_req, self.lab.engine, s)
+                if accepted is None:
+                    errors += [
+                        FieldError(field=e.field, message=f"{where}: {e.message}") for e in errs
+                    ]
+                    continue
+                scenes[f"{mode}/{grains}"] = accepted.scene
+                steps[f"{mode}/{grains}"] = accepted.plan.steps
+                walls.append(accepted.wall_seconds)
+        if errors:
+            return None, errors
+        points = [
+            Point(mode, grains, ranks, k)
+            for k in range(req.repeats)  # repeats interleaved: slow spells spread over points
+            for mode in req.modes
+            for grains in req.grains
+            for ranks in req.ranks
+        ]
+        sweep = Sweep(
+            id=uuid.uuid4().hex,
+            owner=owner,
+            label=req.label,
+            created=time.time(),
+            cores=s.cores,
+            request=req.model_dump(),
+            scenes=scenes,
+            points=points,
+            wall_seconds=min(walls),
+            steps=steps,
+        )
+        with self._lock:
+            self._sweeps[sweep.id] = sweep
+            self._save(sweep)
+            self._advance(sweep)
+        return sweep, []
+
+    def _limits(self, owner: str, req: SweepRequest) -> list[FieldError]:
+        errors = []
+        if req.runs > MAX_RUNS:
+            errors.append(
+                FieldError(
+                    field="repeats",
+                    message=f"{req.runs} runs (ranks x grains x modes x repeats); "
+                    f"a sweep may have at most {MAX_RUNS}",
+                )
+            )
+        if any(not sw.done and sw.owner == owner for sw in self.list(owner)):
+            errors.append(
+                FieldError(
+                    field="-",
+                    message=f"{owner} already has a sweep running; wait for it or cancel it",
+                )
+            )
+        return errors
+
+    def get(self, sweep_id: str) -> Sweep | None:
+        with self._lock:
+            return self._sweeps.get(sweep_id)
+
+    def list(self, owner: str | None = None) -> list[Sweep]:
+        with self._lock:
+            return sorted(
+                (s for s in self._sweeps.values() if owner is None or s.owner == owner),
+                key=lambda s: s.created,
+            )
+
+    def cancel(self, sweep_id: str, who: str) -> None:
+        with self._lock:
+            sweep = self._sweeps[sweep_id]
+            if sweep.done:
+                return
+            self._finish(sweep, "cancelled", f"cancelled by {who}")
+            current = self._current(sweep)
+            if current is not None:
+                self.lab.runner.cancel(current, who)
+
+    def table(self, sweep: Sweep) -> Table:
+        """The table so far (every finished run), or the one kept when the sweep ended."""
+        kept = self.dir / sweep.id / "table.json"
+        if sweep.done and kept.exists():
+            return table_from_dict(json.loads(kept.read_text()))
+        return build_table(samples_of(self.lab, sweep), sweep.cores)
+
+    def file(self, sweep: Sweep, name: str) -> Path:
+        """The download `name` of SWEEP_FILES: made from the table now, kept once it is final."""
+        folder = self.dir / sweep.id / "exports"
+        dest = folder / name.replace("/", "_")
+        if sweep.done and dest.exists():
+            return dest
+        folder.mkdir(parents=True, exist_ok=True)
+        table = self.table(sweep)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".part-")
+        os.close(fd)
+        try:
+            write_sweep_file(table, name, Path(tmp), note=_note(sweep))
+            os.replace(tmp, dest)
+        finally:
+            Path(tmp).unlink(missing_ok=True)
+        return dest
+
+    # the loop
+    def _loop(self) -> None:
+        while not self._stop.wait(TICK_SECONDS):
+            try:
+                with self._lock:
+                    for sweep in list(self._sweeps.values()):
+                        if not sweep.done:
+                            self._advance(sweep)
+            except Exception:  # the store was busy, say: try again next tick
+                log.exception("sweep round failed")
+
+    def _current(self, sweep: Sweep) -> str | None:
+        return sweep.points[sweep.next - 1].run_id if sweep.next > 0 else None
+
+    def _advance(self, sweep: Sweep) -> None:
+        """Queue the next point once the current one has ended; call with the lock held."""
+        current = self._current(sweep)
+        if current is not None:
+            run = self.lab.store.get(current)
+            if run is not None and not run.status.finished:
+                return
+            if run is None or run.status is not RunStatus.SUCCEEDED:
+                sweep.failures += 1
+        if sweep.next >= len(sweep.points):
+            failed = sweep.failures
+            status = "failed" if failed == len(sweep.points) else "succeeded"
+            message = f"{len(sweep.points) - failed} of {len(sweep.points)} runs timed"
+            self._finish(sweep, status, message)
+            return
+        pt = sweep.points[sweep.next]
+        run = Run(
+            id=uuid.uuid4().hex,
+            owner=sweep.owner,
+            label=f"sweep {sweep.id[:8]}: {pt.grains} grains, {pt.mode}, {pt.ranks} ranks, "
+            f"repeat {pt.repeat + 1}",
+            status=RunStatus.QUEUED,
+            ranks=pt.ranks,
+            mode=pt.mode,
+            oversubscribe=pt.ranks > sweep.cores,
+            wall_seconds=sweep.wall_seconds,
+            scene=sweep.scenes[f"{pt.mode}/{pt.grains}"],
+            created=time.time(),
+            steps=sweep.steps[f"{pt.mode}/{pt.grains}"],
+        )
+        self.lab.store.add(run)
+        pt.run_id = run.id
+        sweep.next += 1
+        sweep.message = f"{sweep.next - 1} of {len(sweep.points)} runs done"
+        self._save(sweep)
+        self.lab.runner.wake()
+
+    def _finish(self, sweep: Sweep, status: str, message: str) -> None:
+        sweep.status, sweep.message, sweep.finished = status, message, time.time()
+        table = build_table(samples_of(self.lab, sweep), sweep.cores)
+        folder = self.dir / sweep.id
+        folder.mkdir(parents=True, exist_ok=True)
+        _atomic_write(folder / "table.json", json.dumps(table.to_dict(), indent=1))
+        self._save(sweep)
+
+    def _save(self, sweep: Sweep) -> None:
+        folder = self.dir / sweep.id
+        folder.mkdir(parents=True, exist_ok=True)
+        _atomic_write(folder / "sweep.json", sweep.to_json())
+
+
+def _note(sweep: Sweep) -> str:
+    return f"Sweep {sweep.id[:8]}, {sweep.request['repeats']} repeat(s) per point."
+
+
+def table_from_dict(data: dict[str, Any]) -> Table:
+    return Table(
+        cores=data["cores"],
+        rows=data["rows"],
+        fits=data["fits"],
+        weak=data["weak"],
+        summary=data["summary"],
+        failed=data["failed"],
+    )
+
+
+def write_sweep_file(table: Table, name: str, dest: Path, note: str = "") -> None:
+    """One of SWEEP_FILES from a table."""
+    if name == "table.json":
+        dest.write_text(json.dumps(table.to_dict(), indent=1))
+    elif name == "table.csv":
+        dest.write_text(table.rows_csv())
+    elif name == "fits.csv":
+        dest.write_text(table.fits_csv())
+    elif name == "weak.csv":
+        dest.write_text(table.weak_csv())
+    else:
+        stem, fmt = name.removeprefix("figures/").rsplit(".", 1)
+        write_figure(table, stem, dest, fmt, note)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".part-")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
