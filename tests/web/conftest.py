@@ -1,0 +1,156 @@
+"""The real service in a subprocess on a free loopback port, and Debian's Chromium driving the page.
+
+Screenshots of each step go to tests/output/web/ (git-ignored), to be looked at by a person.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, ConsoleMessage, Page, sync_playwright
+
+ROOT = Path(__file__).resolve().parents[2]
+SHOTS = ROOT / "tests" / "output" / "web"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+START_SECONDS = 30
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Service:
+    """`python -m server` with its own var/ folder; `url` is where it answers."""
+
+    def __init__(self, var: Path) -> None:
+        port = free_port()
+        self.url = f"http://127.0.0.1:{port}"
+        self.log = var.parent / "service.log"
+        env = {
+            **os.environ,
+            "SEDLAB_HOST": "127.0.0.1",
+            "SEDLAB_PORT": str(port),
+            "SEDLAB_VAR_DIR": str(var),
+            "SEDLAB_CORES": "2",
+            "SEDLAB_INSTRUCTOR_TOKEN": "web-test-teacher",
+            "SEDLAB_PROGRESS_INTERVAL_SECONDS": "0.1",
+            "SEDLAB_CANCEL_GRACE_SECONDS": "2",
+            "OMPI_ALLOW_RUN_AS_ROOT": "1",
+            "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+        }
+        self._log_file = open(self.log, "w")  # noqa: SIM115 (closed in stop)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "server"],
+            cwd=ROOT,
+            env=env,
+            stdout=self._log_file,
+            stderr=subprocess.STDOUT,
+        )
+        deadline = time.monotonic() + START_SECONDS
+        while True:
+            if self.proc.poll() is not None:
+                pytest.fail(f"the service exited at start:\n{self.log.read_text()}")
+            try:
+                if httpx.get(f"{self.url}/api/schema", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                self.stop()
+                pytest.fail(
+                    f"the service did not answer in {START_SECONDS} s:\n{self.log.read_text()}"
+                )
+            time.sleep(0.2)
+
+    def student(self, name: str) -> dict[str, str]:
+        r = httpx.post(f"{self.url}/api/session", json={"name": name})
+        r.raise_for_status()
+        return {"Authorization": f"Bearer {r.json()['token']}"}
+
+    def stop(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._log_file.close()
+
+
+@pytest.fixture(scope="session")
+def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
+    svc = Service(tmp_path_factory.mktemp("web") / "var")
+    yield svc
+    svc.stop()
+
+
+@pytest.fixture(scope="session")
+def browser() -> Iterator[Browser]:
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs Debian's chromium")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="session")
+def shots() -> Path:
+    shutil.rmtree(SHOTS, ignore_errors=True)
+    SHOTS.mkdir(parents=True)
+    return SHOTS
+
+
+@pytest.fixture
+def shot(shots: Path) -> Callable[[Page, str], Path]:
+    def take(page: Page, name: str) -> Path:
+        path = shots / f"{name}.png"
+        page.screenshot(path=str(path), full_page=True)
+        return path
+
+    return take
+
+
+def console_error(message: ConsoleMessage) -> bool:
+    """A script's error; the browser's note of an HTTP refusal the page expects is not one."""
+    return message.type == "error" and not message.text.startswith("Failed to load resource")
+
+
+@pytest.fixture
+def new_page(browser: Browser, service: Service) -> Iterator[Callable[..., Page]]:
+    """A fresh browser context (its own cookies) per call; failed page scripts fail the test."""
+    contexts = []
+    problems: list[str] = []
+
+    def make(width: int = 1280, height: int = 900, accept_downloads: bool = True) -> Page:
+        ctx = browser.new_context(
+            viewport={"width": width, "height": height}, accept_downloads=accept_downloads
+        )
+        contexts.append(ctx)
+        page = ctx.new_page()
+        page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+        page.on("console", lambda m: problems.append(m.text) if console_error(m) else None)
+        page.set_default_timeout(15_000)
+        return page
+
+    yield make
+    for ctx in contexts:
+        ctx.close()
+    assert not problems, problems

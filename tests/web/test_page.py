@@ -1,0 +1,278 @@
+"""A student works through the single-grain exercises in a real browser against the real service."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import httpx
+from playwright.sync_api import Page, expect
+
+from tests.web.conftest import Service
+
+STUDY = "Exercise 2: a parameter study of one grain"
+RUN_SECONDS = 30_000  # ms a short run may take, mpirun's start and the exports included
+SHOWN = ["#form-error", "#progress-text", "#progress-status", "#result-title"]
+
+
+def sign_in(page: Page, service: Service, name: str) -> None:
+    page.goto(service.url)
+    page.get_by_label("Your name").fill(name)
+    page.get_by_role("button", name="Start").click()
+    expect(page.locator("#who")).to_have_text(f"Signed in as {name}")
+
+
+def open_study(page: Page) -> None:
+    page.get_by_role("link", name=STUDY).click()
+    expect(page.get_by_role("heading", name=STUDY)).to_be_visible()
+    expect(page.locator("#exercise-title")).to_be_focused()
+
+
+def run_and_wait(page: Page, label: str, **fields: str) -> None:
+    for name, value in fields.items():
+        page.get_by_label(name, exact=True).fill(value)
+    page.get_by_label("Label for this run").fill(label)
+    page.get_by_role("button", name="Run", exact=True).click()
+    try:
+        expect(page.locator("#result-title")).to_have_text(
+            f'Result of "{label}"', timeout=RUN_SECONDS
+        )
+    except AssertionError as e:
+        seen = {k: page.locator(k).text_content() for k in SHOWN}
+        seen["runs"] = page.evaluate(
+            "fetch('/api/runs').then(r => r.json()).then(rs => rs.map(r => [r.label, r.status]))"
+        )
+        raise AssertionError(f"run {label!r} did not end on the page: {seen}") from e
+
+
+def server_reason(service: Service, scene: dict[str, Any]) -> dict[str, str]:
+    """What the server says of a scene: {field: message}."""
+    r = httpx.post(
+        f"{service.url}/api/runs", json={"scene": scene}, headers=service.student("referee")
+    )
+    assert r.status_code == 422, r.text
+    return {e["field"]: e["message"] for e in r.json()["errors"]}
+
+
+def test_a_run_from_the_form_to_the_vtk_zip(
+    new_page: Callable[..., Page],
+    service: Service,
+    shot: Callable[[Page, str], Path],
+    tmp_path: Path,
+) -> None:
+    page = new_page()
+    page.goto(service.url)
+    expect(page.get_by_role("heading", name="Sign in")).to_be_visible()
+    shot(page, "01-sign-in")
+    sign_in(page, service, "alex")
+    expect(page.locator("#exercise-list li")).to_have_count(2)
+    open_study(page)
+    # the form shows each field with its unit, the engine's default and range
+    diameter = page.get_by_label("Grain diameter (m)")
+    expect(diameter).to_have_value("0.0005")
+    help_text = page.locator('[data-key="particles.diameter"] .help')
+    expect(help_text).to_contain_text("default 0.0005 m")
+    expect(help_text).to_contain_text("allowed here 1e-05 to 0.01 m (engine: 1e-06 to 0.1 m)")
+    expect(page.locator("#exercise-rubric th[scope=row]")).to_have_text(
+        ["A. Choice of parameter values", "B. Model behaviour as one parameter varies"]
+    )
+    shot(page, "02-exercise-and-form")
+
+    diameter.fill("0.001")
+    expect(page.locator('[data-key="particles.diameter"] .error')).to_be_empty()
+    page.get_by_label("Label for this run").fill("d = 1 mm")
+    page.get_by_role("button", name="Run", exact=True).click()
+    expect(page.locator("#progress-run")).to_have_text('"d = 1 mm"')
+    page.wait_for_function("document.getElementById('progress').value === 1", timeout=RUN_SECONDS)
+    expect(page.locator("#progress-text")).to_contain_text("100 %: step 100000 of 100000")
+    expect(page.locator("#result-title")).to_have_text('Result of "d = 1 mm"', timeout=RUN_SECONDS)
+    expect(page.locator("#result-message")).to_contain_text("The run finished.")
+
+    plots = page.locator("#plots svg.plot")
+    expect(plots).to_have_count(3)
+    titles = [plots.nth(i).locator("title").text_content() for i in range(3)]
+    assert titles == [
+        "Grain trajectory in the x-z plane",
+        "Height above the bed against time",
+        "Grain speed against time",
+    ]
+    first = plots.first
+    expect(first).to_contain_text("streamwise distance x (m)")
+    expect(first).to_contain_text("height above the bed z (m)")
+    expect(first).to_contain_text("d = 0.001 m")  # the caption says what was run
+    points = first.locator("polyline").get_attribute("points") or ""
+    assert len(points.split()) == 1001  # every stored frame of this short run
+    expect(page.locator("#preview-time")).to_have_text("t = 0 s (frame 1 of 1001)")
+    page.get_by_role("button", name="Play").click()
+    expect(page.get_by_role("button", name="Pause")).to_be_visible()
+    page.wait_for_function("document.getElementById('preview-frame').value > 10")
+    expect(page.locator("#history-table tbody tr")).to_have_count(1)
+    shot(page, "03-result")
+
+    with page.expect_download() as info:
+        page.get_by_role("link", name="vtk.zip").click()
+    path = tmp_path / "vtk.zip"
+    info.value.save_as(path)
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+        pvd = ET.fromstring(zf.read("particles.pvd"))
+    vtps = [n for n in names if n.startswith("frames/") and n.endswith(".vtp")]
+    datasets = pvd.findall("./Collection/DataSet")
+    assert len(vtps) == len(datasets) == 1001
+    assert {d.get("file") for d in datasets} == set(vtps)
+    assert float(datasets[-1].get("timestep", "0")) == 1.0
+
+
+def test_bad_values_are_refused_with_the_servers_reasons(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page()
+    sign_in(page, service, "blake")
+    open_study(page)
+    error = page.locator('[data-key="particles.diameter"] .error')
+    page.get_by_label("Grain diameter (m)").fill("5")
+    said = server_reason(service, {"particles": {"diameter": 5}})["particles.diameter"]
+    expect(error).to_have_text(f"particles.diameter: {said}")
+    assert "5" in said and "1e-06 to 0.1 m" in said
+
+    page.get_by_label("vz").fill("500")
+    said = server_reason(service, {"initial": {"velocity": [0.2, 0, 500]}})["initial.velocity"]
+    expect(page.locator('[data-key="initial.velocity"] .error')).to_have_text(
+        f"initial.velocity: {said}"
+    )
+    page.get_by_label("Time step (s)").fill("abc")
+    said = server_reason(service, {"time": {"dt": "abc"}})["time.dt"]
+    expect(page.locator('[data-key="time.dt"] .error')).to_have_text(f"time.dt: {said}")
+
+    # inside the engine's range but outside the exercise's: the page says whose range it is
+    page.get_by_label("Grain diameter (m)").fill("0.05")
+    expect(error).to_have_text(
+        "particles.diameter: value 0.05 m is outside this exercise's range; "
+        "allowed 1e-05 to 0.01 m (the engine allows 1e-06 to 0.1 m)"
+    )
+    page.get_by_role("button", name="Run", exact=True).click()
+    expect(page.locator("#form-error")).to_contain_text("Not sent: 3 field(s) refused")
+    expect(page.get_by_label("Grain diameter (m)")).to_be_focused()
+    expect(page.get_by_label("Grain diameter (m)")).to_have_attribute("aria-invalid", "true")
+    shot(page, "04-refused-on-the-spot")
+
+    # a refusal only the server can make (too many steps) is shown at its field too
+    page.get_by_role("button", name="Back to the exercise's values").click()
+    expect(error).to_be_empty()
+    page.get_by_label("Time step (s)").fill("1e-8")
+    page.get_by_label("Simulated time (s)").fill("10")
+    page.get_by_role("button", name="Run", exact=True).click()
+    expect(page.locator("#form-error")).to_contain_text("The server refused the run")
+    expect(page.locator('[data-key="time.duration"] .error')).to_contain_text(
+        "time.duration: 1000000000 steps (time.duration / time.dt); this service allows at most"
+    )
+    shot(page, "05-refused-by-the-server")
+    assert page.evaluate("fetch('/api/runs').then(r => r.json())") == []
+
+
+def test_a_long_run_is_cancelled(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page()
+    sign_in(page, service, "casey")
+    open_study(page)
+    page.get_by_label("Time step (s)").fill("1e-7")
+    page.get_by_label("Simulated time (s)").fill("10")
+    page.get_by_label("Label for this run").fill("long run")
+    page.get_by_role("button", name="Run", exact=True).click()
+    expect(page.locator("#progress-status")).to_have_text("The run is running.", timeout=15_000)
+    page.wait_for_function("document.getElementById('progress').value > 0")
+    shot(page, "06-long-run-in-progress")
+    page.get_by_role("button", name="Cancel this run").click()
+    expect(page.locator("#result-message")).to_contain_text("cancelled by casey", timeout=15_000)
+    progress = page.evaluate("document.getElementById('progress').value")
+    assert 0 < progress < 1
+    expect(page.locator("#cancel")).to_be_disabled()
+    expect(page.locator("#history-table tbody td").nth(2)).to_have_text("cancelled")
+    shot(page, "07-cancelled")
+
+
+def test_a_blow_up_names_a_stable_time_step(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page()
+    sign_in(page, service, "drew")
+    open_study(page)
+    page.get_by_label("Time integrator").select_option("euler")
+    run_and_wait(page, "euler, large dt", **{"Time step (s)": "0.02"})
+    message = page.locator("#result-message")
+    expect(message).to_contain_text("The run failed. The engine says:")
+    expect(message).to_contain_text("numerical blow-up at step")
+    expect(message).to_contain_text("a stable choice: time.dt <= 0.0044 s")
+    page.get_by_role("button", name="Put time.dt = 0.0044 s into the form").click()
+    expect(page.get_by_label("Time step (s)")).to_have_value("0.0044")
+    expect(page.get_by_label("Time step (s)")).to_be_focused()
+    shot(page, "08-blow-up")
+
+
+def test_a_parameter_study_overlays_runs_with_polling(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page()
+    page.add_init_script("window.SEDLAB_NO_SSE = true")  # as if server-sent events failed
+    sign_in(page, service, "emery")
+    open_study(page)
+    for d in ["0.0003", "0.0006", "0.0009"]:
+        run_and_wait(page, f"d = {d} m", **{"Grain diameter (m)": d})
+    assert page.evaluate("window.sedlab.state.follow") is None  # followed by polling, ended
+    rows = page.locator("#history-table tbody tr")
+    expect(rows).to_have_count(3)
+    for label in ["d = 0.0003 m", "d = 0.0006 m", "d = 0.0009 m"]:
+        page.get_by_label(f'Overlay run "{label}"').check()
+    overlay = page.locator("#overlay svg.plot")
+    expect(overlay.locator("polyline")).to_have_count(3)
+    expect(overlay.locator("title")).to_have_text("Trajectories as particles.diameter varies")
+    expect(overlay).to_contain_text("particles.diameter = 0.0009 m")
+    expect(overlay).to_contain_text("Held fixed: particles.density = 2650 kg/m^3")
+    with page.expect_download() as info:
+        page.locator("#overlay").get_by_role("button", name="Save this plot (SVG)").click()
+    assert info.value.suggested_filename == "overlay-trajectories.svg"
+    page.locator("#history").scroll_into_view_if_needed()
+    shot(page, "09-parameter-study-overlay")
+
+
+def test_phone_screen_keyboard_and_labels(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page(width=390, height=844)
+    sign_in(page, service, "finley")
+    open_study(page)
+    unlabelled = page.evaluate(
+        """[...document.querySelectorAll('input, select, button, progress')]
+           .filter(e => e.offsetParent !== null)
+           .filter(e => !(e.labels && e.labels.length) && !e.getAttribute('aria-label')
+                        && !e.textContent.trim())
+           .map(e => e.outerHTML)"""
+    )
+    assert unlabelled == []
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    # keyboard: the skip link comes first and leads past the list to the first field
+    page.reload()
+    expect(page.get_by_role("heading", name=STUDY)).to_be_visible()
+    page.keyboard.press("Tab")
+    expect(page.get_by_role("link", name="Skip to the exercise")).to_be_focused()
+    page.keyboard.press("Enter")
+    expect(page.get_by_role("heading", name=STUDY)).to_be_visible()
+    page.keyboard.press("Tab")
+    expect(page.get_by_label("Grain diameter (m)")).to_be_focused()
+    page.keyboard.press("Tab")
+    expect(page.get_by_label("Grain density (kg/m^3)")).to_be_focused()
+    page.keyboard.press("Tab")
+    expect(page.get_by_label("x", exact=True)).to_be_focused()
+    shot(page, "10-phone")
+    page.get_by_label("Grain diameter (m)").fill("0.0008")
+    page.get_by_label("Label for this run").fill("from the phone")
+    page.get_by_label("Label for this run").press("Enter")  # submits like the Run button
+    expect(page.locator("#result-title")).to_have_text(
+        'Result of "from the phone"', timeout=RUN_SECONDS
+    )
+    assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
+    shot(page, "11-phone-result")

@@ -1,0 +1,605 @@
+// The sedlab page: sign in, exercises, run form, live progress, result, run history.
+import { short } from "./format.js";
+import { fieldSpec, getKey, setKey } from "./fields.js";
+import { RunForm, el } from "./form.js";
+import { linePlot, saveSvg } from "./plot.js";
+import { Preview } from "./preview.js";
+
+const $ = (id) => document.getElementById(id);
+const POLL_MS = 700;
+const FINISHED = new Set(["succeeded", "failed", "cancelled", "timed_out", "lost"]);
+const STATUS_WORDS = {
+  queued: "waiting for a free core",
+  running: "running",
+  succeeded: "finished",
+  failed: "failed",
+  cancelled: "cancelled",
+  timed_out: "stopped at its time limit",
+  lost: "lost when the service restarted",
+};
+const DOWNLOAD_WORDS = {
+  "vtk.zip": "VTK series for ParaView (.pvd and one .vtp per frame)",
+  "csv.zip": "CSV series for ParaView (trajectory.K.csv, one per frame)",
+  "particles.h5": "HDF5 file written by the engine (all frames)",
+  "timing.json": "timing of the run (JSON)",
+  "timing.csv": "timing of the run (CSV, one row per rank)",
+};
+
+const state = {
+  schema: null,
+  exercises: [],
+  exercise: null,
+  form: null,
+  run: null, // the run being followed or shown
+  follow: null, // {stop()} of the event stream or the poller
+  runs: [],
+  overlay: new Set(),
+  trajectories: new Map(),
+};
+
+class ApiError extends Error {
+  constructor(status, body) {
+    super(body?.detail || `HTTP ${status}`);
+    this.status = status;
+    this.body = body || {};
+  }
+}
+
+async function api(path, options = {}) {
+  const init = { credentials: "same-origin", ...options };
+  if (init.body !== undefined) {
+    init.headers = { "Content-Type": "application/json" };
+    init.body = JSON.stringify(init.body);
+  }
+  const r = await fetch(path, init);
+  let body = null;
+  try {
+    body = await r.json();
+  } catch {
+    body = null;
+  }
+  if (!r.ok) throw new ApiError(r.status, body);
+  return body;
+}
+
+// ---- parameters: units and short text -------------------------------------------------------
+
+function unitOf(key) {
+  const [section, name] = key.split(".");
+  return state.schema?.properties?.[section]?.properties?.[name]?.["x-unit"] || "";
+}
+
+function valueText(key, value) {
+  const unit = unitOf(key);
+  const text =
+    typeof value === "number"
+      ? short(value)
+      : Array.isArray(value)
+        ? `[${value.map((v) => (typeof v === "number" ? short(v) : String(v))).join(", ")}]`
+        : String(value);
+  return unit ? `${text} ${unit}` : text;
+}
+
+function startValue(spec) {
+  const v = getKey(state.exercise.preset, spec.key);
+  return v !== undefined ? v : spec.default;
+}
+
+function autoLabel(values) {
+  const changed = state.form.fields
+    .map((f) => f.spec)
+    .filter((s) => JSON.stringify(values[s.key]) !== JSON.stringify(startValue(s)))
+    .map((s) => `${s.key} = ${valueText(s.key, values[s.key])}`);
+  return changed.length ? changed.join(", ") : "the exercise's values";
+}
+
+// ---- sign in ---------------------------------------------------------------------------------
+
+async function start() {
+  try {
+    const who = await api("/api/session");
+    await openLab(who.name);
+  } catch (e) {
+    if (e.status === 401) showSignIn();
+    else $("load-error").textContent = `The service did not answer: ${e.message}`;
+  }
+}
+
+function showSignIn() {
+  $("signin").hidden = false;
+  $("signin-name").focus();
+  $("signin-form").addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    try {
+      const s = await api("/api/session", { method: "POST", body: { name: $("signin-name").value.trim() } });
+      $("signin").hidden = true;
+      await openLab(s.student);
+    } catch (e) {
+      const first = e.body?.errors?.[0];
+      $("signin-error").textContent = first ? `${first.field}: ${first.message}` : e.message;
+    }
+  });
+}
+
+async function loadExercises() {
+  const sources = (document.querySelector('meta[name="sedlab-exercises"]')?.content || "exercises.json")
+    .split(/\s+/)
+    .filter(Boolean);
+  let last = null;
+  for (const url of sources) {
+    try {
+      const data = await api(url);
+      return data.exercises || data;
+    } catch (e) {
+      last = e;
+    }
+  }
+  throw last;
+}
+
+async function openLab(name) {
+  $("who").textContent = `Signed in as ${name}`;
+  try {
+    const [schema, exercises] = await Promise.all([api("/api/schema"), loadExercises()]);
+    state.schema = schema;
+    state.exercises = exercises;
+  } catch (e) {
+    $("load-error").textContent = `The page could not load the engine's parameters or the exercises: ${e.message}`;
+    return;
+  }
+  $("lab").hidden = false;
+  $("exercise-list").replaceChildren(
+    ...state.exercises.map((ex) => el("li", {}, el("a", { href: `#${ex.id}`, "data-id": ex.id, text: ex.title }))),
+  );
+  window.addEventListener("hashchange", () => {
+    const id = location.hash.slice(1);
+    if (state.exercises.some((ex) => ex.id === id)) selectExercise(id, true); // not #main
+  });
+  selectExercise(location.hash.slice(1), false);
+  await refreshHistory();
+}
+
+// ---- exercise and form -----------------------------------------------------------------------
+
+function selectExercise(id, focus) {
+  const ex = state.exercises.find((e) => e.id === id) || state.exercises[0];
+  if (!ex) return;
+  state.exercise = ex;
+  for (const a of document.querySelectorAll("#exercise-list a")) {
+    if (a.dataset.id === ex.id) a.setAttribute("aria-current", "page");
+    else a.removeAttribute("aria-current");
+  }
+  $("exercise").hidden = false;
+  $("exercise-title").textContent = ex.title;
+  $("exercise-text").replaceChildren(...(ex.text || []).map((p) => el("p", { text: p })));
+  $("exercise-handin").replaceChildren(...(ex.hand_in || []).map((p) => el("li", { text: p })));
+  $("exercise-rubric").replaceChildren(rubricTable(ex.rubric || []));
+
+  const missing = [];
+  const specs = [];
+  for (const f of ex.fields || []) {
+    const spec = fieldSpec(state.schema, f);
+    if (spec) specs.push(spec);
+    else missing.push(f.key);
+  }
+  $("load-error").textContent = missing.length
+    ? `This exercise names fields the engine does not have: ${missing.join(", ")}`
+    : "";
+  state.form = new RunForm($("fields"), specs, ex.preset || {});
+  $("run").hidden = false;
+  $("run-label").value = "";
+  $("form-error").textContent = "";
+  renderHistory();
+  if (focus) $("exercise-title").focus();
+}
+
+function rubricTable(rubric) {
+  if (!rubric.length) return el("p", { text: "This exercise is not graded." });
+  const rows = rubric.map((r) =>
+    el(
+      "tr",
+      {},
+      el("th", { scope: "row", text: r.criterion }),
+      el("td", { text: `${r.points[1]} points: ${r.excellent}` }),
+      el("td", { text: `${r.points[0]} point${r.points[0] === 1 ? "" : "s"}: ${r.poor}` }),
+    ),
+  );
+  const head = el(
+    "tr",
+    {},
+    el("th", { scope: "col", text: "Criterion" }),
+    el("th", { scope: "col", text: "An excellent answer" }),
+    el("th", { scope: "col", text: "A poor answer" }),
+  );
+  const total = rubric.reduce((sum, r) => sum + r.points[1], 0);
+  return el(
+    "div",
+    { class: "table-wrap" },
+    el(
+      "table",
+      { class: "rubric" },
+      el("caption", { text: `Each criterion scores 1 to 5 points; ${total} points in all.` }),
+      el("thead", {}, head),
+      el("tbody", {}, ...rows),
+    ),
+  );
+}
+
+async function submitRun(ev) {
+  ev.preventDefault();
+  const { values, bad } = state.form.read();
+  if (bad.length) {
+    $("form-error").textContent = `Not sent: ${bad.length} field(s) refused (${bad.map((f) => f.spec.key).join(", ")}). The reasons are under each field.`;
+    bad[0].controls()[0].focus();
+    return;
+  }
+  const scene = structuredClone(state.exercise.preset || {});
+  for (const [key, value] of Object.entries(values)) setKey(scene, key, value);
+  const label = $("run-label").value.trim() || autoLabel(values);
+  $("form-error").textContent = "";
+  $("submit").disabled = true;
+  try {
+    const run = await api("/api/runs", { method: "POST", body: { scene, label } });
+    follow(run);
+    refreshHistory();
+  } catch (e) {
+    const errors = e.body?.errors || [];
+    const elsewhere = state.form.showServerErrors(errors);
+    const other = elsewhere.map((x) => `${x.field}: ${x.message}`).join("; ");
+    $("form-error").textContent = `The server refused the run: ${e.message}${other ? `. ${other}` : ""}`;
+    const first = state.form.fields.find((f) => errors.some((x) => x.field === f.spec.key));
+    if (first) first.controls()[0].focus();
+  } finally {
+    $("submit").disabled = false;
+  }
+}
+
+// ---- progress --------------------------------------------------------------------------------
+
+function stopFollowing() {
+  state.follow?.stop();
+  state.follow = null;
+}
+
+function follow(run) {
+  stopFollowing();
+  state.run = run;
+  $("progress-panel").hidden = false;
+  $("progress-run").textContent = `"${run.label}"`;
+  $("cancel").disabled = false;
+  showProgress(run);
+  let ended = false;
+  const end = (finalRun) => {
+    if (ended) return;
+    ended = true;
+    stopFollowing();
+    finished(finalRun);
+  };
+  const poll = () => {
+    const timer = setInterval(async () => {
+      try {
+        const now = await api(run.links.self);
+        showProgress(now);
+        if (FINISHED.has(now.status)) end(now);
+      } catch (e) {
+        $("progress-status").textContent = `Lost touch with the service (${e.message}); trying again.`;
+      }
+    }, POLL_MS);
+    state.follow = { stop: () => clearInterval(timer), kind: "polling" };
+  };
+  if (!("EventSource" in window) || window.SEDLAB_NO_SSE) {
+    poll();
+    return;
+  }
+  const events = new EventSource(run.links.events);
+  events.addEventListener("progress", (e) => showProgress(JSON.parse(e.data)));
+  events.addEventListener("status", (e) => end(JSON.parse(e.data)));
+  events.onerror = () => {
+    events.close();
+    if (!ended) poll(); // the stream broke: ask every so often instead
+  };
+  state.follow = { stop: () => events.close(), kind: "events" };
+}
+
+function showProgress(p) {
+  const bar = $("progress");
+  bar.value = p.progress;
+  bar.setAttribute("aria-valuetext", `${Math.round(p.progress * 100)} percent`);
+  const steps = p.steps ? `step ${p.step} of ${p.steps}, simulated time ${short(p.sim_time)} s` : "";
+  $("progress-text").textContent = `${Math.round(p.progress * 100)} %${steps ? `: ${steps}` : ""}`;
+  const words = STATUS_WORDS[p.status] || p.status;
+  const status = $("progress-status");
+  if (status.dataset.status !== p.status) {
+    status.dataset.status = p.status;
+    status.textContent = `The run is ${words}.`;
+  }
+}
+
+async function cancelRun() {
+  if (!state.run) return;
+  $("cancel").disabled = true;
+  $("progress-status").textContent = "Cancelling...";
+  try {
+    await api(state.run.links.cancel, { method: "DELETE" });
+  } catch (e) {
+    $("progress-status").textContent = `Could not cancel: ${e.message}`;
+  }
+}
+
+function finished(run) {
+  state.run = run;
+  showProgress(run);
+  $("cancel").disabled = true;
+  showResult(run);
+  refreshHistory();
+}
+
+// ---- result ----------------------------------------------------------------------------------
+
+async function trajectoryOf(run) {
+  if (!state.trajectories.has(run.id)) {
+    state.trajectories.set(run.id, await api(`/api/runs/${run.id}/trajectory`));
+  }
+  return state.trajectories.get(run.id);
+}
+
+function sceneCaption(run, data) {
+  const s = run.scene || {};
+  const span = data.time.length ? `t = 0 to ${short(data.time.at(-1))} s` : "no frames";
+  const shown = data.ids.length < data.grains ? `${data.ids.length} of ${data.grains}` : `${data.grains}`;
+  return (
+    `Run "${run.label}": ${shown} grain(s), d = ${valueText("particles.diameter", s.particles?.diameter)}, ` +
+    `rho_s = ${valueText("particles.density", s.particles?.density)}, ` +
+    `u* = ${valueText("fluid.shear_velocity", s.fluid?.shear_velocity)} (${s.fluid?.profile} profile); ` +
+    `${s.time?.integrator} integrator, dt = ${valueText("time.dt", s.time?.dt)}; ${span}, ` +
+    `${data.frames} frames stored.`
+  );
+}
+
+function plotFigure(svg, filename) {
+  const save = el("button", { type: "button", class: "secondary small", text: "Save this plot (SVG)" });
+  save.addEventListener("click", () => saveSvg(svg, filename));
+  return el("figure", { class: "plot-figure" }, svg, save);
+}
+
+function resultPlots(run, data) {
+  const caption = sceneCaption(run, data);
+  const grains = data.ids.map((id, g) => ({ id, g }));
+  const label = (id) => (grains.length > 1 && grains.length <= 7 ? `grain ${id}` : "");
+  const series = (fx, fy) =>
+    grains.map(({ id, g }) => ({
+      label: label(id),
+      x: data.time.map((_, k) => fx(k, g)),
+      y: data.time.map((_, k) => fy(k, g)),
+    }));
+  const pos = data.position;
+  const vel = data.velocity;
+  const name = run.id.slice(0, 8);
+  return [
+    plotFigure(
+      linePlot({
+        title: "Grain trajectory in the x-z plane",
+        xlabel: "streamwise distance x (m)",
+        ylabel: "height above the bed z (m)",
+        series: series((k, g) => pos[k][g][0], (k, g) => pos[k][g][2]),
+        caption: `${caption} The axes are not drawn to the same scale.`,
+        yFromZero: true,
+      }),
+      `${name}-trajectory.svg`,
+    ),
+    plotFigure(
+      linePlot({
+        title: "Height above the bed against time",
+        xlabel: "time t (s)",
+        ylabel: "height z (m)",
+        series: series((k) => data.time[k], (k, g) => pos[k][g][2]),
+        caption,
+        yFromZero: true,
+      }),
+      `${name}-height.svg`,
+    ),
+    plotFigure(
+      linePlot({
+        title: "Grain speed against time",
+        xlabel: "time t (s)",
+        ylabel: "speed |v| (m/s)",
+        series: series((k) => data.time[k], (k, g) => Math.hypot(...vel[k][g])),
+        caption,
+        yFromZero: true,
+      }),
+      `${name}-speed.svg`,
+    ),
+  ];
+}
+
+let preview = null;
+
+async function showResult(run) {
+  state.run = run;
+  $("result").hidden = false;
+  $("result-title").textContent = `Result of "${run.label}"`;
+  const box = $("result-message");
+  box.className = `message ${run.status}`;
+  box.setAttribute("role", run.status === "succeeded" ? "status" : "alert");
+  const head =
+    run.status === "succeeded"
+      ? "The run finished."
+      : run.status === "failed"
+        ? "The run failed. The engine says:"
+        : `The run was ${STATUS_WORDS[run.status] || run.status}:`;
+  const words = run.message && run.message !== "done" ? run.message : "";
+  box.replaceChildren(el("p", { text: head }), words ? el("pre", { text: words }) : "");
+  offerStableStep(run);
+
+  const body = $("result-body");
+  let data = null;
+  try {
+    data = await trajectoryOf(run);
+  } catch (e) {
+    data = null;
+    body.hidden = true;
+    box.append(el("p", { text: `No frames to show: ${e.message}.` }));
+    return;
+  }
+  if (state.run?.id !== run.id) return; // another run was opened meanwhile
+  body.hidden = false;
+  $("plots").replaceChildren(...(data.time.length ? resultPlots(run, data) : []));
+  preview ??= new Preview($("preview"), $("preview-play"), $("preview-frame"), $("preview-time"));
+  if (data.time.length) preview.setData(data);
+  const t = run.timing;
+  $("timing").textContent = t
+    ? `${t.steps} steps of ${t.particles} grain(s) on ${t.ranks} rank(s) (${t.mode}) took ` +
+      `${short(t.wall_seconds)} s of wall time: ${short(t.ns_per_particle_step ?? 1e9 / t.particle_steps_per_second)} ns per grain and step.`
+    : "No timing was written for this run.";
+  $("downloads").replaceChildren(...downloadItems(run));
+}
+
+function downloadItems(run) {
+  const files = run.links.files;
+  const items = Object.entries(DOWNLOAD_WORDS)
+    .filter(([name]) => files[name])
+    .map(([name, words]) =>
+      el("li", {}, el("a", { href: files[name], download: "", text: name }), ` ${words}`),
+    );
+  const figures = Object.keys(files).filter((n) => n.startsWith("figures/"));
+  if (figures.length) {
+    items.push(
+      el(
+        "li",
+        {},
+        "Figures: ",
+        ...figures.flatMap((n, i) => [i ? ", " : "", el("a", { href: files[n], download: "", text: n.slice(8) })]),
+      ),
+    );
+  }
+  return items;
+}
+
+// A blow-up names a stable time step: offer to put it into the form.
+function offerStableStep(run) {
+  const fix = $("result-fix");
+  fix.hidden = true;
+  const m = /time\.dt <= ([0-9.eE+-]+) s/.exec(run.message || "");
+  const field = state.form?.field("time.dt");
+  if (!m || !field) return;
+  const button = el("button", { type: "button", text: `Put time.dt = ${m[1]} s into the form` });
+  button.addEventListener("click", () => {
+    field.set(Number(m[1]));
+    field.controls()[0].focus();
+  });
+  fix.replaceChildren(button);
+  fix.hidden = false;
+}
+
+// ---- run history and overlay -----------------------------------------------------------------
+
+async function refreshHistory() {
+  try {
+    state.runs = (await api("/api/runs")).reverse();
+  } catch {
+    return;
+  }
+  renderHistory();
+}
+
+function renderHistory() {
+  if (!state.exercise) return;
+  $("history").hidden = state.runs.length === 0;
+  const keys = (state.exercise.fields || []).map((f) => f.key);
+  const rows = state.runs.map((run) => {
+    const box = el("input", {
+      type: "checkbox",
+      id: `overlay-${run.id}`,
+      checked: state.overlay.has(run.id),
+      disabled: !FINISHED.has(run.status),
+      "aria-label": `Overlay run "${run.label}"`,
+    });
+    box.addEventListener("change", () => {
+      if (box.checked) state.overlay.add(run.id);
+      else state.overlay.delete(run.id);
+      drawOverlay();
+    });
+    const open = el("button", { type: "button", class: "secondary small", text: "Show" });
+    open.setAttribute("aria-label", `Show run "${run.label}"`);
+    open.addEventListener("click", () => {
+      if (FINISHED.has(run.status)) {
+        showResult(run);
+        $("result-title").focus();
+      } else follow(run);
+    });
+    const values = keys
+      .filter((k) => getKey(run.scene, k) !== undefined)
+      .map((k) => `${k.split(".")[1]} ${valueText(k, getKey(run.scene, k))}`)
+      .join("; ");
+    return el(
+      "tr",
+      { "data-run": run.id },
+      el("td", {}, box),
+      el("td", { text: run.label }),
+      el("td", { text: STATUS_WORDS[run.status] || run.status }),
+      el("td", { class: "values", text: values }),
+      el("td", { text: new Date(run.created * 1000).toLocaleTimeString() }),
+      el("td", {}, open),
+    );
+  });
+  $("history-table").tBodies[0].replaceChildren(...rows);
+}
+
+async function drawOverlay() {
+  let runs = state.runs.filter((r) => state.overlay.has(r.id));
+  const target = $("overlay");
+  if (runs.length === 0) {
+    target.replaceChildren();
+    return;
+  }
+  let data;
+  try {
+    data = await Promise.all(runs.map(trajectoryOf));
+  } catch (e) {
+    target.replaceChildren(el("p", { class: "error", text: `Could not load a run's frames: ${e.message}` }));
+    return;
+  }
+  const keys = (state.exercise.fields || []).map((f) => f.key);
+  const varied = keys.filter((k) => new Set(runs.map((r) => JSON.stringify(getKey(r.scene, k)))).size > 1);
+  const fixed = keys.filter((k) => !varied.includes(k));
+  if (varied.length === 1 && runs.every((r) => typeof getKey(r.scene, varied[0]) === "number")) {
+    const order = runs.map((r, i) => [getKey(r.scene, varied[0]), i]).sort((a, b) => a[0] - b[0]);
+    runs = order.map(([, i]) => runs[i]); // in the order of the varied value
+    data = order.map(([, i]) => data[i]);
+  }
+  const series = runs.map((run, i) => ({
+    label: varied.length ? varied.map((k) => `${k} = ${valueText(k, getKey(run.scene, k))}`).join(", ") : run.label,
+    x: data[i].position.map((f) => f[0][0]),
+    y: data[i].position.map((f) => f[0][2]),
+  }));
+  const title = varied.length === 1 ? `Trajectories as ${varied[0]} varies` : `Trajectories of ${runs.length} runs`;
+  const held = fixed.map((k) => `${k} = ${valueText(k, getKey(runs[0].scene, k))}`).join("; ");
+  const warn = varied.length > 1 ? " More than one parameter differs between these runs." : "";
+  const caption =
+    `First grain of each run, ${runs.length} run(s). Held fixed: ${held || "nothing"}.${warn} ` +
+    "The axes are not drawn to the same scale.";
+  const svg = linePlot({
+    title,
+    xlabel: "streamwise distance x (m)",
+    ylabel: "height above the bed z (m)",
+    series,
+    caption,
+    yFromZero: true,
+  });
+  target.replaceChildren(plotFigure(svg, "overlay-trajectories.svg"));
+}
+
+// ---- wiring ----------------------------------------------------------------------------------
+
+document.addEventListener("DOMContentLoaded", () => {
+  $("run-form").addEventListener("submit", submitRun);
+  $("reset").addEventListener("click", () => {
+    state.form?.reset();
+    $("form-error").textContent = "";
+  });
+  $("cancel").addEventListener("click", cancelRun);
+  start();
+});
+
+// For the browser tests and the curious: what the page is doing.
+window.sedlab = { state };

@@ -1,0 +1,184 @@
+// Line plots drawn as self-contained SVG (title, labelled axes with units, legend, caption), so
+// that a saved plot carries everything a report graph needs.
+import { short } from "./format.js";
+
+const NS = "http://www.w3.org/2000/svg";
+// Okabe-Ito colours, told apart by colour-blind readers; dashes tell series apart in grey too.
+const COLOURS = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000"];
+const DASHES = ["", "6 3", "2 3", "8 3 2 3", "4 4", "1 2", "10 4"];
+const PLOT_H = 330;
+const M = { left: 78, right: 16, top: 44, bottom: 52 };
+let plotCount = 0;
+
+function svgEl(tag, attrs = {}, text) {
+  const node = document.createElementNS(NS, tag);
+  for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
+  if (text !== undefined) node.textContent = text;
+  return node;
+}
+
+function niceStep(span, count) {
+  const raw = span / count;
+  const mag = 10 ** Math.floor(Math.log10(raw));
+  const f = raw / mag;
+  return (f < 1.5 ? 1 : f < 3 ? 2 : f < 7 ? 5 : 10) * mag;
+}
+
+function range(values) {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (const v of values) {
+    if (Number.isFinite(v)) {
+      if (v < lo) lo = v;
+      if (v > hi) hi = v;
+    }
+  }
+  if (lo === Infinity) return [0, 1];
+  if (lo === hi) {
+    const pad = Math.abs(lo) * 0.1 || 1;
+    return [lo - pad, hi + pad];
+  }
+  return [lo, hi];
+}
+
+function ticks([lo, hi], count) {
+  const step = niceStep(hi - lo, count);
+  const out = [];
+  for (let t = Math.ceil(lo / step) * step; t <= hi + step * 1e-9; t += step) {
+    out.push(Math.abs(t) < step * 1e-9 ? 0 : t);
+  }
+  return { step, values: out, lo: Math.floor(lo / step) * step, hi: Math.ceil(hi / step) * step };
+}
+
+// Words wrapped to lines of about `width` characters.
+function wrap(text, width) {
+  const lines = [];
+  let line = "";
+  for (const word of text.split(/\s+/)) {
+    if (line && line.length + word.length + 1 > width) {
+      lines.push(line);
+      line = word;
+    } else line = line ? `${line} ${word}` : word;
+  }
+  if (line) lines.push(line);
+  return lines;
+}
+
+// series: [{label, x: [...], y: [...]}]; returns an <svg> element.
+// On a narrow screen the plot is drawn narrower, so that its text stays readable.
+export function linePlot({ title, xlabel, ylabel, series, caption = "", yFromZero = false }) {
+  const id = `plot-${++plotCount}`;
+  const W = window.innerWidth < 600 ? 420 : 640;
+  const columns = W < 600 ? 1 : 2;
+  const captionLines = wrap(caption, Math.round(W / 6.6));
+  const legend = series.length > 1 || (series.length === 1 && series[0].label);
+  const legendRows = legend ? Math.ceil(series.length / columns) : 0;
+  const H = PLOT_H + legendRows * 18 + captionLines.length * 15 + 10;
+  const svg = svgEl("svg", {
+    xmlns: NS,
+    viewBox: `0 0 ${W} ${H}`,
+    role: "img",
+    "aria-labelledby": `${id}-title ${id}-desc`,
+    "font-family": "system-ui, sans-serif",
+    class: "plot",
+  });
+  svg.append(svgEl("title", { id: `${id}-title` }, title));
+  svg.append(svgEl("desc", { id: `${id}-desc` }, `${xlabel} against ${ylabel}. ${caption}`));
+  svg.append(svgEl("rect", { x: 0, y: 0, width: W, height: H, fill: "#ffffff" }));
+
+  const xr = ticks(range(series.flatMap((s) => s.x)), W < 600 ? 4 : 6);
+  const yData = range(series.flatMap((s) => s.y));
+  const yr = ticks(yFromZero ? [Math.min(0, yData[0]), yData[1]] : yData, 5);
+  const px = (v) => M.left + ((v - xr.lo) / (xr.hi - xr.lo)) * (W - M.left - M.right);
+  const py = (v) => PLOT_H - M.bottom - ((v - yr.lo) / (yr.hi - yr.lo)) * (PLOT_H - M.top - M.bottom);
+
+  svg.append(
+    svgEl("text", { x: W / 2, y: 24, "text-anchor": "middle", "font-size": 17, "font-weight": 600 }, title),
+  );
+  const grid = svgEl("g", { stroke: "#dddddd", "stroke-width": 1 });
+  const labels = svgEl("g", { "font-size": 12, fill: "#222222" });
+  for (const t of xr.values) {
+    grid.append(svgEl("line", { x1: px(t), x2: px(t), y1: py(yr.lo), y2: py(yr.hi) }));
+    labels.append(svgEl("text", { x: px(t), y: py(yr.lo) + 17, "text-anchor": "middle" }, short(t)));
+  }
+  for (const t of yr.values) {
+    grid.append(svgEl("line", { x1: px(xr.lo), x2: px(xr.hi), y1: py(t), y2: py(t) }));
+    labels.append(svgEl("text", { x: px(xr.lo) - 6, y: py(t) + 4, "text-anchor": "end" }, short(t)));
+  }
+  svg.append(grid, labels);
+  svg.append(
+    svgEl("rect", {
+      x: px(xr.lo),
+      y: py(yr.hi),
+      width: px(xr.hi) - px(xr.lo),
+      height: py(yr.lo) - py(yr.hi),
+      fill: "none",
+      stroke: "#444444",
+    }),
+  );
+  svg.append(
+    svgEl("text", { x: (px(xr.lo) + px(xr.hi)) / 2, y: PLOT_H - 12, "text-anchor": "middle", "font-size": 14 }, xlabel),
+  );
+  const yMid = (py(yr.lo) + py(yr.hi)) / 2;
+  svg.append(
+    svgEl(
+      "text",
+      { x: 16, y: yMid, "text-anchor": "middle", "font-size": 14, transform: `rotate(-90 16 ${yMid})` },
+      ylabel,
+    ),
+  );
+
+  series.forEach((s, i) => {
+    const points = s.x.map((x, k) => `${px(x).toFixed(1)},${py(s.y[k]).toFixed(1)}`).join(" ");
+    svg.append(
+      svgEl("polyline", {
+        points,
+        fill: "none",
+        stroke: COLOURS[i % COLOURS.length],
+        "stroke-width": 2,
+        "stroke-dasharray": DASHES[i % DASHES.length],
+        "stroke-linejoin": "round",
+        "data-series": s.label || "",
+      }),
+    );
+  });
+
+  let y = PLOT_H + 4;
+  if (legend) {
+    series.forEach((s, i) => {
+      const x = M.left + (i % columns) * 280;
+      const row = PLOT_H + 4 + Math.floor(i / columns) * 18;
+      const colour = COLOURS[i % COLOURS.length];
+      svg.append(
+        svgEl("line", {
+          x1: x,
+          x2: x + 28,
+          y1: row,
+          y2: row,
+          stroke: colour,
+          "stroke-width": 2.5,
+          "stroke-dasharray": DASHES[i % DASHES.length],
+        }),
+        svgEl("text", { x: x + 34, y: row + 4, "font-size": 12.5 }, s.label || `series ${i + 1}`),
+      );
+    });
+    y += legendRows * 18;
+  }
+  captionLines.forEach((line, k) => {
+    svg.append(svgEl("text", { x: M.left - 60, y: y + 12 + k * 15, "font-size": 12, fill: "#333333" }, line));
+  });
+  return svg;
+}
+
+// Offers the plot as an .svg file.
+export function saveSvg(svg, filename) {
+  const text = new XMLSerializer().serializeToString(svg);
+  const url = URL.createObjectURL(new Blob([text], { type: "image/svg+xml" }));
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = filename;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
