@@ -8,8 +8,10 @@ LDLIBS = $(shell pkg-config --libs $(PKGS)) -lm
 SRC = $(wildcard src/*.c)
 OBJ = $(SRC:src/%.c=build/obj/%.o)
 
+# linked under a temporary name and moved into place, so that runs in flight keep their binary
 build/sedsim: $(OBJ)
-	$(CC) $(CFLAGS) -o $@ $(OBJ) $(LDLIBS)
+	$(CC) $(CFLAGS) -o $@.tmp $(OBJ) $(LDLIBS)
+	mv -f $@.tmp $@
 
 build/obj/%.o: src/%.c $(wildcard src/*.h) | build/obj
 	$(CC) $(CFLAGS) -c -o $@ $<

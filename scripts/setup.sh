@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 profile=${SEDLAB_SETUP_PROFILE:-full}
 build_pkgs=(build-essential pkg-config openmpi-bin libopenmpi-dev libhdf5-dev libcjson-dev
             python3 python3-venv python3-pip)
-test_pkgs=(paraview xvfb xauth chromium lammps)
+test_pkgs=(paraview python3-paraview xvfb xauth chromium lammps)
 pkgs=("${build_pkgs[@]}")
 [ "$profile" = full ] && pkgs+=("${test_pkgs[@]}")
 

@@ -10,8 +10,7 @@ void physics_init(Physics *ph, const Scene *s)
                    !(s->profile == PROFILE_LOG && s->shear_velocity == 0.0);
     bool sheared = flowing && s->profile != PROFILE_UNIFORM;
     ph->need_lift = s->lift && sheared && s->fluid_density > 0 && s->lift_coefficient > 0;
-    ph->magnus = s->magnus && s->fluid_density > 0 &&
-                 (s->spin[0] != 0.0 || s->spin[1] != 0.0 || s->spin[2] != 0.0);
+    ph->magnus = s->magnus && s->fluid_density > 0 && s->magnus_coefficient > 0;
     ph->spin_decay = s->spin_decay;
     for (int k = 0; k < 3; k++) ph->spin[k] = s->spin[k];
     ph->time = 0.0;
@@ -37,7 +36,7 @@ void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi)
         double weight = mass * s->gravity;
         double buoyancy = s->buoyancy ? rho_f * volume * s->gravity : 0.0;
         g->body_az[i] = (buoyancy - weight) / m_eff;
-        g->magnus_factor[i] = M_PI / 8.0 * rho_f * d * d * d / m_eff;
+        g->magnus_factor[i] = s->magnus_coefficient * M_PI / 8.0 * rho_f * d * d * d / m_eff;
         /* Stokes torque -pi mu d^3 omega on inertia m d^2 / 10 */
         g->spin_rate[i] = 10.0 * M_PI * mu * d / mass;
     }

@@ -84,20 +84,26 @@ static inline Accel forces_eval(const Physics *ph, const Grains *g, size_t i, do
         a.rate = drag_rate(ph->drag, ph->drag_coefficient, g->stokes_rate[i], g->quad_rate[i],
                            g->re_per_speed[i], speed);
     }
-    if (ph->magnus) { /* (pi/8) rho_f d^3 omega x (v - u_f) / m_eff */
-        double decay = ph->spin_decay ? exp(-g->spin_rate[i] * ph->time) : 1.0;
-        double k = g->magnus_factor[i] * decay;
-        double rx = vx - a.ufx, ry = vy, rz = vz;
-        const double *w = ph->spin;
-        a.ax += k * (w[1] * rz - w[2] * ry);
-        a.ay += k * (w[2] * rx - w[0] * rz);
-        a.az += k * (w[0] * ry - w[1] * rx);
-    }
-    if (ph->need_lift) {
+    if (ph->need_lift || ph->magnus) {
+        /* the flow at the grain's top and bottom: shear lift, and the fluid's own rotation
+         * (1/2 du/dz about y) that the Magnus force takes the spin relative to */
         double r = g->radius[i];
-        double du_top = fluid_u(&ph->fluid, z + r) - vx;
-        double du_bot = fluid_u(&ph->fluid, z - r) - vx;
-        a.az += g->lift_factor[i] * (du_top * du_top - du_bot * du_bot);
+        double u_top = ph->need_fluid ? fluid_u(&ph->fluid, z + r) : 0.0;
+        double u_bot = ph->need_fluid ? fluid_u(&ph->fluid, z - r) : 0.0;
+        if (ph->need_lift) {
+            double du_top = u_top - vx, du_bot = u_bot - vx;
+            a.az += g->lift_factor[i] * (du_top * du_top - du_bot * du_bot);
+        }
+        if (ph->magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
+            double decay = ph->spin_decay ? exp(-g->spin_rate[i] * ph->time) : 1.0;
+            double k = g->magnus_factor[i];
+            double wx = ph->spin[0] * decay, wz = ph->spin[2] * decay;
+            double wy = ph->spin[1] * decay - 0.25 * (u_top - u_bot) / r;
+            double rx = vx - a.ufx, ry = vy, rz = vz;
+            a.ax += k * (wy * rz - wz * ry);
+            a.ay += k * (wz * rx - wx * rz);
+            a.az += k * (wx * ry - wy * rx);
+        }
     }
     return a;
 }

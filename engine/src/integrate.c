@@ -187,9 +187,8 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
     uint64_t evals = (uint64_t)(hi - lo) * (uint64_t)integrator_stages(st->integrator);
     st->counters.force_evaluations += evals;
     if (st->physics.need_fluid) st->counters.fluid_evaluations += evals;
-    if (st->physics.need_lift) {
-        st->counters.lift_evaluations += evals;
-        st->counters.fluid_evaluations += 2 * evals;
-    }
+    if (st->physics.need_lift) st->counters.lift_evaluations += evals;
+    if (st->physics.need_fluid && (st->physics.need_lift || st->physics.magnus))
+        st->counters.fluid_evaluations += 2 * evals; /* at the grain's top and bottom */
     return (AdvanceResult){first_bad, sqrt(fastest2)};
 }

@@ -10,7 +10,7 @@
 
 #include "errors.h"
 
-static int rank_, size_;
+static int rank_ = 0, size_ = 1; /* until MPI starts (it may not: sedsim --check) */
 static double *pack_send, *pack_recv;
 static int *recv_counts, *recv_displs;
 
@@ -44,10 +44,25 @@ void par_finalize(void)
     free(pack_recv);
     free(recv_counts);
     free(recv_displs);
-    MPI_Finalize();
+    int started = 0;
+    MPI_Initialized(&started);
+    if (started) MPI_Finalize();
 }
 
-int par_rank(void) { return rank_; }
+/* Before MPI starts (answering --help or --check), the rank mpirun gave this process, so that
+ * only one of them prints. */
+static int launcher_rank(void)
+{
+    const char *r = getenv("OMPI_COMM_WORLD_RANK");
+    return r ? atoi(r) : 0;
+}
+
+int par_rank(void)
+{
+    int started = 0;
+    MPI_Initialized(&started);
+    return started ? rank_ : launcher_rank();
+}
 int par_size(void) { return size_; }
 
 void par_share(size_t n, int rank, size_t *lo, size_t *hi)
@@ -324,7 +339,9 @@ _Noreturn void par_abort(int code)
     fflush(stdout);
     fflush(stderr);
     if (size_ > 1) MPI_Abort(MPI_COMM_WORLD, code);
-    MPI_Finalize();
+    int started = 0;
+    MPI_Initialized(&started);
+    if (started) MPI_Finalize();
     exit(code);
 }
 

@@ -60,9 +60,10 @@ const ParamSpec param_table[] = {
         "exponent p of the power profile (1/7 for a turbulent channel)"),
 
     {"fluid.table", P_TABLE, "m, m/s", "[]", -20, 20, NULL, 0,
-     "profile=table: u(z) as a CSV file (columns z and u, or the first two; a header line and "
-     "# comments allowed, e.g. from OpenFOAM's sampling) or a list of [z, u] pairs; z "
-     "increasing, linear between samples, 0 at and below the bed, held above the last"},
+     "profile=table: u(z) as a CSV file (relative to the scene file; columns z and u or U_0, "
+     "else the first two; a header line and # comments allowed, e.g. OpenFOAM's sampling) or "
+     "a list of [z, u] pairs; z increasing, linear between samples and from 0 at the bed, held "
+     "above the last"},
 
     NUM("forces.gravity", "m/s^2", "9.81", 0, 100, gravity,
         "gravitational acceleration g along -z (0 switches weight and buoyancy off)"),
@@ -81,7 +82,10 @@ const ParamSpec param_table[] = {
     NUM("forces.added_mass_coefficient", "", "0.5", 0, 5, added_mass_coefficient,
         "added-mass coefficient Cm (0.5 for a sphere)"),
     BOOL("forces.magnus", "false", magnus,
-         "Magnus force (pi/8) rho_f d^3 omega x (v - u_f) on a spinning grain (Rubinow-Keller)"),
+         "Magnus force C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) on a spinning grain "
+         "(Rubinow and Keller 1961); omega_f = (1/2) du/dz about y is the flow's own rotation"),
+    NUM("forces.magnus_coefficient", "", "1", 0, 2, magnus_coefficient,
+        "coefficient C of the Magnus force"),
     VEC3("initial.spin", "rad/s", "[0, 0, 0]", -1e5, 1e5, spin,
          "angular velocity [wx, wy, wz] of every grain at t = 0 (forces.magnus)"),
     BOOL("forces.spin_decay", "true", spin_decay,
@@ -352,6 +356,9 @@ static void table_columns(char *header, int *zc, int *uc)
     }
 }
 
+/* Folder of the scene file being read: a relative fluid.table path is taken from there. */
+static char scene_dir[4096] = "";
+
 static void store_table(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *d)
 {
     free(scene->table_z), free(scene->table_u);
@@ -374,9 +381,13 @@ static void store_table(const ParamSpec *s, const cJSON *v, Scene *scene, Diag *
         diag_add(d, s->key, "expected %s", type_name(P_TABLE));
         return;
     }
-    FILE *f = fopen(v->valuestring, "r");
+    char path[8200];
+    if (v->valuestring[0] != '/' && scene_dir[0])
+        snprintf(path, sizeof path, "%s/%s", scene_dir, v->valuestring);
+    else snprintf(path, sizeof path, "%s", v->valuestring);
+    FILE *f = fopen(path, "r");
     if (!f) {
-        diag_add(d, s->key, "cannot open '%s': %s", v->valuestring, strerror(errno));
+        diag_add(d, s->key, "cannot open '%s': %s", path, strerror(errno));
         return;
     }
     char line[4096];
@@ -638,7 +649,12 @@ int scene_load(Scene *scene, cJSON **resolved, const char *const *preset, const 
     int n_preset = 0;
     while (preset && preset[n_preset]) n_preset++;
     apply_overrides(n_preset, (char *const *)preset, values, d);
-    if (scene_path) load_file(scene_path, values, d);
+    if (scene_path) {
+        load_file(scene_path, values, d);
+        const char *slash = strrchr(scene_path, '/');
+        if (slash) snprintf(scene_dir, sizeof scene_dir, "%.*s", (int)(slash - scene_path), scene_path);
+        else snprintf(scene_dir, sizeof scene_dir, ".");
+    }
     apply_overrides(n_overrides, overrides, values, d);
 
     memset(scene, 0, sizeof *scene);

@@ -63,6 +63,7 @@ typedef struct Scene {
     double lift_coefficient;   /* CL */
     bool added_mass;
     bool magnus;               /* Magnus force on a spinning grain */
+    double magnus_coefficient; /* C of the Magnus force (1: Rubinow and Keller) */
     double spin[3];            /* rad/s: every grain's angular velocity at t = 0 */
     bool spin_decay;           /* viscous torque slows the spin (Stokes rotation) */
     double added_mass_coefficient; /* Cm */

@@ -431,11 +431,14 @@ static int finish(int code, const Diag *d)
 
 int main(int argc, char **argv)
 {
-    par_init(&argc, &argv);
-    const int root = par_rank() == 0;
     Diag diag = {0};
     Args args;
     parse_args(argc, argv, &args, &diag);
+    /* --help, --schema, --version, --check and bad arguments need no MPI: answer them without
+     * starting it (the job service checks every scene this way) */
+    const int answer_only = args.help || args.schema || args.version || args.check || diag.count;
+    if (!answer_only) par_init(&argc, &argv);
+    const int root = par_rank() == 0;
 
     if (args.help || args.schema || args.version) {
         if (root && args.help) usage(stdout), params_print_help(stdout);

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 
-from .conftest import NO_FORCES, RHO_F
+from .conftest import NO_FORCES, RHO_F, run_sedsim
 
 # a spinning grain moving in +x, nothing else acting on it
 SPINNING = (*NO_FORCES, "forces.magnus=true", "initial.position=[0,0,0.05]")
@@ -88,3 +89,39 @@ def test_spin_decays_with_the_viscous_torque(sedsim):
     rate = 60 * 1.002e-3 / (2650 * d**2)
     expected = k * spin * (1 - np.exp(-rate * fr["time"])) / rate
     assert np.allclose(turned, expected, rtol=2e-3, atol=1e-6)
+
+
+def test_a_relative_table_path_is_read_beside_the_scene_file(tmp_path):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "profile.csv").write_text("z,u\n0.01,0.3\n0.1,0.5\n")
+    scene = folder / "scene.json"
+    scene.write_text(json.dumps({"fluid": {"profile": "table", "table": "profile.csv"}}))
+    r = run_sedsim(None, "--check", str(scene), quiet=False)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["fluid"]["table"] == [[0.01, 0.3], [0.1, 0.5]]
+
+
+def test_magnus_force_takes_the_spin_relative_to_the_flows_rotation(sedsim):
+    # a grain without spin, held still in a linear shear du/dz = s, sees omega_f = s/2 about y:
+    # F = (pi/8) rho_f d^3 (0, -s/2, 0) x (-u, 0, 0) = -(pi/8) rho_f d^3 (s/2) u along z
+    d, z, surface, depth, dt = 1e-3, 0.02, 0.5, 0.1, 1e-7
+    r = sedsim(
+        *NO_FORCES,
+        "forces.magnus=true",
+        "fluid.profile=linear",
+        f"fluid.velocity={surface}",
+        f"fluid.depth={depth}",
+        f"particles.diameter={d}",
+        f"initial.position=[0,0,{z}]",
+        "initial.velocity=[0,0,0]",
+        "time.integrator=euler",
+        f"time.dt={dt}",
+        f"time.duration={dt}",
+        "output.interval=0",
+    )
+    assert r.returncode == 0, r.stderr
+    accel = r.frames()["velocity"][1, 0, 2] / dt
+    shear, u = surface / depth, surface * z / depth
+    mass = 2650 * math.pi / 6 * d**3
+    assert math.isclose(accel, -math.pi / 8 * RHO_F * d**3 * (shear / 2) * u / mass, rel_tol=1e-9)
