@@ -16,11 +16,10 @@ RUN make -C engine && engine/build/sedsim --schema > /dev/null
 
 FROM debian:bookworm-slim AS runtime
 ENV DEBIAN_FRONTEND=noninteractive
-# What the engine and the venv link against at run time (sedsim: Open MPI, HDF5, cJSON).
-RUN apt-get update -qq \
- && apt-get install -y -qq --no-install-recommends \
-      openmpi-bin libhdf5-103-1 libcjson1 python3 \
- && rm -rf /var/lib/apt/lists/*
+# What the engine and the venv link against at run time (sedsim: Open MPI, HDF5, cJSON), from
+# the same script as `make setup` (its libs profile).
+COPY scripts/setup.sh scripts/setup.sh
+RUN SEDLAB_SETUP_PROFILE=libs bash scripts/setup.sh && rm -rf /var/lib/apt/lists/*
 RUN useradd --system --uid 10001 --create-home --home-dir /var/lib/sedlab sedlab \
  && mkdir -p /var/lib/sedlab/var \
  && chown -R sedlab:sedlab /var/lib/sedlab
@@ -28,6 +27,7 @@ WORKDIR /opt/sedlab
 COPY --from=build /opt/sedlab/.venv .venv
 COPY --from=build /opt/sedlab/engine/build/sedsim engine/build/sedsim
 COPY server server
+COPY sedlab sedlab
 COPY web web
 COPY exercises exercises
 ENV SEDLAB_HOST=0.0.0.0 \

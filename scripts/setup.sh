@@ -3,16 +3,23 @@
 # virtual environment in .venv with the pinned packages of requirements.txt.
 # Safe to run again: it only installs what is not there yet. `make setup` calls it, and so does
 # the Docker image, so the same steps are exercised by CI.
-#   SEDLAB_SETUP_PROFILE=runtime  installs only what running the lab needs (no browser, no ParaView).
+#   SEDLAB_SETUP_PROFILE=runtime  what building and running the lab needs (no browser, no ParaView)
+#   SEDLAB_SETUP_PROFILE=libs     only the shared libraries a built engine and venv run on (no
+#                                 compilers, no venv): the Docker image's runtime stage
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 profile=${SEDLAB_SETUP_PROFILE:-full}
+lib_pkgs=(openmpi-bin libhdf5-103-1 libcjson1 python3)
 build_pkgs=(build-essential pkg-config openmpi-bin libopenmpi-dev libhdf5-dev libcjson-dev
             python3 python3-venv python3-pip)
 test_pkgs=(paraview python3-paraview xvfb xauth chromium lammps)
-pkgs=("${build_pkgs[@]}")
-[ "$profile" = full ] && pkgs+=("${test_pkgs[@]}")
+case "$profile" in
+  libs) pkgs=("${lib_pkgs[@]}") ;;
+  runtime) pkgs=("${build_pkgs[@]}") ;;
+  full) pkgs=("${build_pkgs[@]}" "${test_pkgs[@]}") ;;
+  *) echo "setup: SEDLAB_SETUP_PROFILE=$profile is not one of full, runtime, libs" >&2; exit 2 ;;
+esac
 
 missing=()
 for p in "${pkgs[@]}"; do
@@ -23,6 +30,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+if [ "$profile" = libs ]; then
+  echo "setup: done (profile libs)"
+  exit 0
 fi
 
 # Python: a venv at .venv holding the pinned packages. Rebuilt only when requirements change.

@@ -66,7 +66,12 @@ def test_copied_paths_exist_and_settings_names_are_real() -> None:
 
 def test_runtime_packages_cover_the_engines_libraries() -> None:
     runtime_run = " ".join(arg for op, arg in stages()[1] if op == "RUN")
-    packages = set(re.findall(r"\b(?:lib[\w.+-]+|openmpi-bin|python3)\b", runtime_run))
+    # the runtime stage installs setup.sh's libs profile: read that list from the script
+    assert "SEDLAB_SETUP_PROFILE=libs bash scripts/setup.sh" in runtime_run
+    setup = (ROOT / "scripts" / "setup.sh").read_text()
+    listed = re.search(r"^lib_pkgs=\(([^)]*)\)", setup, re.M)
+    assert listed, "setup.sh names no lib_pkgs"
+    packages = set(listed.group(1).split())
     depends = subprocess.run(
         ["dpkg-query", "-W", "-f=${Depends}", "openmpi-bin"], capture_output=True, text=True
     ).stdout
