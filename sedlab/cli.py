@@ -62,7 +62,19 @@ def parser() -> argparse.ArgumentParser:
     pr.add_argument("--z", default="z", help="height column (m)")
     pr.add_argument("--u", default=None, help="speed column (m/s); default u, U_0 or Ux")
     pr.set_defaults(func=cmd_profile)
+
+    from grading.cli import add_arguments as grade_arguments
+
+    g = sub.add_parser("grade", help="grade report bundles against the rubric (grading/README.md)")
+    grade_arguments(g)
+    g.set_defaults(func=cmd_grade)
     return p
+
+
+def cmd_grade(args: argparse.Namespace) -> int:
+    from grading.cli import run
+
+    return run(args)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -11,7 +11,7 @@ from fastapi import FastAPI
 
 from server import errors
 from server.lab import Lab
-from server.routes import exercises, runs, session, sweeps, web
+from server.routes import exercises, reports, runs, session, sweeps, web
 from server.settings import Settings
 
 log = logging.getLogger("sedlab")
@@ -47,5 +47,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(runs.router)
     app.include_router(sweeps.router)
     app.include_router(exercises.router)
+    app.include_router(reports.router)
     app.include_router(web.router)
     return app

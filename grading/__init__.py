@@ -1,0 +1,1 @@
+"""Report bundles, rubric checks with evidence, feedback pages and the gradebook (README.md)."""

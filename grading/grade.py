@@ -1,0 +1,163 @@
+"""Grading a class: every submission found, each graded against the rubric, one row each.
+
+A bundle that cannot be read or graded gets a row saying why; the batch goes on.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from grading.bundle import Bundle, Item, discover
+from grading.checks import Context, Grade, checker
+from grading.verify import ENGINE, verify
+
+VERIFY_CAP = 2  # criterion B's score when the report's numbers are not what its scenes give
+
+
+@dataclass
+class Override:
+    student: str  # the student's id (or name, when the bundle has no id)
+    criterion: str
+    score: int
+    reason: str
+    by: str = "instructor"
+
+
+def catalog() -> Any:
+    from sedlab.exercises import load
+
+    return load()
+
+
+def context(cat: Any, exercise_id: str) -> Context:
+    ex = cat.get(exercise_id)
+    if ex is None:
+        known = ", ".join(
+            e["id"] for e in cat.exercises if e.get("grading", {}).get("method") == "rubric"
+        )
+        raise LookupError(f"no exercise {exercise_id!r} in exercises/ (graded ones: {known})")
+    if ex.get("grading", {}).get("method") != "rubric":
+        raise LookupError(f"exercise {exercise_id!r} is not graded by a rubric")
+    criteria = ex.get("rubric") or (
+        cat.rubric["criteria"] if cat.rubric.get("exercise") == exercise_id else []
+    )
+    if not criteria:
+        raise LookupError(f"exercise {exercise_id!r} has no rubric")
+    return Context(ex, cat.ranges, criteria)
+
+
+def grade_bundle(bundle: Bundle, cat: Any) -> Grade:
+    report = bundle.report
+    g = Grade(
+        source=bundle.source,
+        student=dict(report["student"]),
+        exercise=report["exercise"],
+        submitted=report.get("submitted", ""),
+    )
+    try:
+        ctx = context(cat, report["exercise"])
+    except LookupError as e:
+        g.error = str(e)
+        return g
+    for crit in ctx.criteria:
+        result = checker(crit)(ctx, bundle, crit)
+        g.criteria.append(result)
+        g.review += result.review
+    return g
+
+
+def error_row(item: Item) -> Grade:
+    name = Path(item.source.split(":")[-1]).name or item.source
+    return Grade(source=item.source, student={"name": name, "id": ""}, error=item.error)
+
+
+def _key(g: Grade) -> tuple[str, str]:
+    return (g.student.get("id") or g.student.get("name", ""), g.exercise)
+
+
+def grade_items(
+    items: Iterable[Item],
+    cat: Any,
+    verify_sample: int = 0,
+    engine: Path = ENGINE,
+    workers: int | None = None,
+) -> list[Grade]:
+    """One grade per student and exercise (the latest submission), plus a row per failure."""
+    rows: list[Grade] = []
+    latest: dict[tuple[str, str], tuple[Grade, Bundle]] = {}
+    for item in items:
+        if item.bundle is None:
+            rows.append(error_row(item))
+            continue
+        try:
+            g = grade_bundle(item.bundle, cat)
+        except Exception as e:  # a bundle must never stop the batch
+            rows.append(error_row(Item(item.source, error=f"the grader failed on it: {e!r}")))
+            continue
+        key = _key(g)
+        if key in latest:
+            old, _ = latest[key]
+            newer, older = (g, old) if g.submitted >= old.submitted else (old, g)
+            newer.notes.append(
+                f"an earlier submission ({older.source}) was also found; "
+                "only this later one is graded"
+            )
+            latest[key] = (newer, item.bundle if newer is g else latest[key][1])
+        else:
+            latest[key] = (g, item.bundle)
+    graded = [g for g, _ in latest.values()]
+    if verify_sample > 0:
+        todo = [(g, b) for g, b in latest.values() if g.error is None]
+        with ThreadPoolExecutor(max_workers=workers or len(os.sched_getaffinity(0))) as pool:
+            for (g, _), checks in zip(
+                todo, pool.map(lambda gb: verify(gb[1], verify_sample, engine), todo), strict=True
+            ):
+                _apply_verify(g, checks)
+    return sorted(graded, key=lambda g: (g.student.get("name", ""), g.exercise)) + rows
+
+
+def _apply_verify(g: Grade, checks: list[Any]) -> None:
+    g.verify = [c.text for c in checks]
+    bad = [c for c in checks if not c.ok]
+    if not bad:
+        return
+    g.review.append("re-runs do not give the numbers the report shows")
+    for crit in g.criteria:
+        if crit.kind == "behaviour":
+            crit.evidence += [f"Re-run check: {c.text}" for c in bad]
+            crit.shortcomings.append("numbers the scenes do not produce")
+            if crit.score > VERIFY_CAP:
+                crit.summary = (
+                    f"{crit.summary}; but the report shows numbers its scenes do not "
+                    f"give, so the score is at most {VERIFY_CAP}"
+                )
+                crit.score = VERIFY_CAP
+            break
+
+
+def apply_overrides(grades: list[Grade], overrides: Iterable[Override]) -> list[str]:
+    """Set the overridden scores (kept with their reasons); the overrides that matched nothing."""
+    unmatched = []
+    for o in overrides:
+        hit = False
+        for g in grades:
+            if g.error or o.student not in (g.student.get("id"), g.student.get("name")):
+                continue
+            for c in g.criteria:
+                if c.id == o.criterion:
+                    if c.override_from is None:
+                        c.override_from = c.score
+                    c.score, c.override_reason = o.score, f"{o.reason} ({o.by})"
+                    hit = True
+        if not hit:
+            unmatched.append(f"override for {o.student} criterion {o.criterion} matched no report")
+    return unmatched
+
+
+def grade_paths(paths: list[Path], verify_sample: int = 0, engine: Path = ENGINE) -> list[Grade]:
+    return grade_items(discover(paths), catalog(), verify_sample, engine)

@@ -1,0 +1,269 @@
+"""The grader's outputs: gradebook CSV, one feedback page per student, a class summary.
+
+Gradebook layout (README.md): Canvas's identity columns first (Student, ID, SIS User ID,
+SIS Login ID, Section), then per criterion "<id> score" (a number), "Total", then the text
+columns ("<id> feedback", "Override", "Status"). Canvas offers to ignore the text columns on
+import; Moodle maps "SIS Login ID" (or "ID") to a user field, the score columns to grade items
+and the feedback columns to their feedback.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import io
+import json
+import re
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from grading.checks import Grade
+
+IDENTITY = ["Student", "ID", "SIS User ID", "SIS Login ID", "Section"]
+
+
+def criteria_ids(grades: list[Grade]) -> list[str]:
+    return list(dict.fromkeys(c.id for g in grades for c in g.criteria))
+
+
+def status(g: Grade) -> str:
+    if g.error:
+        return f"not graded: {g.error}"
+    if g.review:
+        return "needs review: " + "; ".join(dict.fromkeys(g.review))
+    return "graded"
+
+
+def comment(c: Any) -> str:
+    text = f"{c.score}/5: {c.summary}."
+    if c.override_from is not None:
+        text += f" Score set by the instructor (the grader gave {c.override_from}): "
+        text += f"{c.override_reason}."
+    return text
+
+
+def rows(grades: list[Grade]) -> tuple[list[str], list[dict[str, Any]]]:
+    ids = criteria_ids(grades)
+    header = IDENTITY + [f"{i} score" for i in ids] + ["Total"] + [f"{i} feedback" for i in ids]
+    header += ["Override", "Status"]
+    out = []
+    for g in grades:
+        s = g.student
+        row: dict[str, Any] = {
+            "Student": s.get("name", ""),
+            "ID": s.get("id", ""),
+            "SIS User ID": s.get("sis_id", ""),
+            "SIS Login ID": s.get("login") or s.get("email", ""),
+            "Section": s.get("section", ""),
+            "Total": "" if g.total is None else g.total,
+            "Status": status(g),
+        }
+        by_id = {c.id: c for c in g.criteria}
+        overrides = []
+        for i in ids:
+            c = by_id.get(i)
+            row[f"{i} score"] = "" if c is None else c.score
+            row[f"{i} feedback"] = "" if c is None else comment(c)
+            if c is not None and c.override_from is not None:
+                overrides.append(f"{i}: {c.override_from} -> {c.score} ({c.override_reason})")
+        row["Override"] = "; ".join(overrides)
+        out.append(row)
+    return header, out
+
+
+def gradebook_csv(grades: list[Grade]) -> str:
+    header, table = rows(grades)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=header, lineterminator="\r\n")
+    writer.writeheader()
+    writer.writerows(table)
+    return buf.getvalue()
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", text).strip("-")[:60] or "student"
+
+
+def page_names(grades: list[Grade]) -> list[str]:
+    """A file name per grade, made only of safe characters and unique in the batch."""
+    seen: Counter[str] = Counter()
+    names = []
+    for g in grades:
+        base = (
+            _slug(f"{g.student.get('id') or ''}-{g.student.get('name') or ''}")
+            if not g.error
+            else "unreadable-" + _slug(g.student.get("name", ""))
+        )
+        seen[base] += 1
+        names.append(f"{base}.html" if seen[base] == 1 else f"{base}-{seen[base]}.html")
+    return names
+
+
+STYLE = """body{font-family:system-ui,sans-serif;max-width:52rem;margin:2rem auto;padding:0 1rem;
+line-height:1.45;color:#1b1b1b}h1{font-size:1.5rem}h2{font-size:1.15rem;margin-top:1.6rem}
+.score{font-size:1.3rem;font-weight:bold}
+.note{background:#fff5d6;padding:.5rem .8rem;border-radius:4px}
+.err{background:#fde2e2;padding:.5rem .8rem;border-radius:4px}table{border-collapse:collapse}
+td,th{border:1px solid #ccc;padding:.25rem .6rem;text-align:left}
+blockquote{color:#444;margin-left:1rem}"""
+
+
+def _page(title: str, body: str) -> str:
+    return (
+        f'<!doctype html>\n<html lang="en"><head><meta charset="utf-8"><title>'
+        f"{html.escape(title)}</title><style>{STYLE}</style></head><body>\n{body}\n</body></html>\n"
+    )
+
+
+def feedback_html(g: Grade, levels: dict[str, dict[str, str]] | None = None) -> str:
+    e = html.escape
+    who = g.student.get("name", "")
+    parts = [f"<h1>Feedback for {e(who)}</h1>"]
+    parts.append(
+        f"<p>Exercise: {e(g.exercise or 'unknown')}. Submission: {e(g.source)}"
+        + (f", submitted {e(g.submitted)}" if g.submitted else "")
+        + ".</p>"
+    )
+    if g.error:
+        parts.append(f'<p class="err">This submission could not be graded: {e(g.error)}</p>')
+        return _page(f"Feedback: {who}", "\n".join(parts))
+    total = sum(c.score for c in g.criteria)
+    parts.append(f'<p class="score">Total: {total} of {5 * len(g.criteria)}</p>')
+    for c in g.criteria:
+        parts.append(f"<h2>{e(c.name)}: {c.score} of 5</h2>")
+        parts.append(f"<p>{e(c.summary[:1].upper() + c.summary[1:])}.</p>")
+        level = (levels or {}).get(c.id, {}).get(str(c.score))
+        if level:
+            parts.append(
+                f"<p>What this level of the rubric says:</p><blockquote>{e(level)}</blockquote>"
+            )
+        if c.override_from is not None:
+            parts.append(
+                f'<p class="note">Your instructor set this score (the grader gave '
+                f"{c.override_from}): {e(c.override_reason)}</p>"
+            )
+        parts.append("<p>What the grader found:</p><ul>")
+        parts += [f"<li>{e(x)}</li>" for x in c.evidence]
+        parts.append("</ul>")
+    if g.verify:
+        parts.append(
+            "<h2>Re-run check</h2><ul>" + "".join(f"<li>{e(x)}</li>" for x in g.verify) + "</ul>"
+        )
+    if g.review or g.notes:
+        parts.append("<h2>Notes</h2><ul>")
+        parts += [f"<li>{e(x)}</li>" for x in dict.fromkeys(g.review + g.notes)]
+        parts.append("</ul>")
+    return _page(f"Feedback: {who}", "\n".join(parts))
+
+
+def summary_data(grades: list[Grade]) -> dict[str, Any]:
+    graded = [g for g in grades if not g.error]
+    ids = criteria_ids(grades)
+    dist = {i: {str(s): 0 for s in range(1, 6)} for i in ids}
+    short: Counter[str] = Counter()
+    for g in graded:
+        for c in g.criteria:
+            dist[c.id][str(c.score)] += 1
+            short.update(set(c.shortcomings))
+    totals = [g.total for g in graded if g.total is not None]
+    return {
+        "submissions": len(grades),
+        "graded": len(graded),
+        "not_graded": [{"source": g.source, "why": g.error} for g in grades if g.error],
+        "needs_review": [g.student.get("name", "") for g in graded if g.review],
+        "scores": dist,
+        "totals": dict(sorted(Counter(totals).items())),
+        "mean_total": round(sum(totals) / len(totals), 2) if totals else None,
+        "shortcomings": short.most_common(),
+    }
+
+
+def summary_html(data: dict[str, Any]) -> str:
+    e = html.escape
+    parts = [
+        "<h1>Class summary</h1>",
+        f"<p>{data['graded']} of {data['submissions']} submissions graded; mean total "
+        f"{data['mean_total']}.</p>",
+        "<h2>Score distribution</h2>",
+    ]
+    parts.append(
+        "<table><tr><th>criterion</th>" + "".join(f"<th>{s}</th>" for s in range(1, 6)) + "</tr>"
+    )
+    for cid, counts in data["scores"].items():
+        parts.append(
+            f"<tr><td>{e(cid)}</td>"
+            + "".join(f"<td>{counts[str(s)]}</td>" for s in range(1, 6))
+            + "</tr>"
+        )
+    parts.append("</table><h2>Most common shortcomings</h2><ol>")
+    parts += [
+        f"<li>{e(what)}: {n} report{'s' if n != 1 else ''}</li>" for what, n in data["shortcomings"]
+    ]
+    parts.append("</ol>")
+    if data["not_graded"]:
+        parts.append("<h2>Not graded</h2><ul>")
+        parts += [f"<li>{e(x['source'])}: {e(x['why'] or '')}</li>" for x in data["not_graded"]]
+        parts.append("</ul>")
+    if data["needs_review"]:
+        parts.append("<h2>Marked for a human look</h2><ul>")
+        parts += [f"<li>{e(n)}</li>" for n in data["needs_review"]]
+        parts.append("</ul>")
+    return _page("Class summary", "\n".join(parts))
+
+
+def write(
+    grades: list[Grade], out: Path, levels: dict[str, dict[str, str]] | None = None
+) -> dict[str, Path]:
+    """gradebook.csv, grades.json, feedback/*.html, summary.html and summary.json under out."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "feedback").mkdir(exist_ok=True)
+    paths = {
+        "gradebook": out / "gradebook.csv",
+        "summary": out / "summary.html",
+        "summary_json": out / "summary.json",
+        "grades": out / "grades.json",
+    }
+    paths["gradebook"].write_text(gradebook_csv(grades), encoding="utf-8")
+    data = summary_data(grades)
+    paths["summary_json"].write_text(json.dumps(data, indent=1))
+    paths["summary"].write_text(summary_html(data), encoding="utf-8")
+    names = page_names(grades)
+    for g, name in zip(grades, names, strict=True):
+        (out / "feedback" / name).write_text(feedback_html(g, levels), encoding="utf-8")
+    paths["grades"].write_text(
+        json.dumps([to_json(g, n) for g, n in zip(grades, names, strict=True)], indent=1)
+    )
+    return paths
+
+
+def to_json(g: Grade, page: str = "") -> dict[str, Any]:
+    return {
+        "source": g.source,
+        "student": g.student,
+        "exercise": g.exercise,
+        "submitted": g.submitted,
+        "error": g.error,
+        "total": g.total,
+        "review": g.review,
+        "verify": g.verify,
+        "notes": g.notes,
+        "feedback_page": f"feedback/{page}" if page else "",
+        "criteria": [
+            {
+                "id": c.id,
+                "name": c.name,
+                "score": c.score,
+                "summary": c.summary,
+                "evidence": c.evidence,
+                "shortcomings": c.shortcomings,
+                "override_from": c.override_from,
+                "override_reason": c.override_reason,
+            }
+            for c in g.criteria
+        ],
+    }
+
+
+def levels_of(criteria: list[dict[str, Any]]) -> dict[str, dict[str, str]]:
+    return {c["id"]: c.get("levels", {}) for c in criteria}

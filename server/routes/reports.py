@@ -1,0 +1,180 @@
+"""Reports: students submit bundles (every version kept); the instructor grades and overrides."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, HTTPException, Path, Request
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from pydantic import BaseModel, Field
+
+from grading.bundle import Bundle, to_zip
+from grading.gradebook import to_json
+from server.auth import Caller, Instructor
+from server.lab import Lab, get_lab
+from server.reports import ReportRefused, Reports, bundle_from_json, bundle_from_zip
+
+router = APIRouter(prefix="/api", tags=["reports"])
+LabDep = Annotated[Lab, Depends(get_lab)]
+ReportId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="report id")]
+
+
+def get_reports(request: Request, lab: LabDep) -> Reports:
+    reports = getattr(request.app.state, "reports", None)
+    if reports is None:
+        reports = Reports(lab.settings.var_dir / "reports", lab.store, lab.settings.runs_dir)
+        request.app.state.reports = reports
+    return reports
+
+
+ReportsDep = Annotated[Reports, Depends(get_reports)]
+
+
+class GradeRequest(BaseModel):
+    exercise: str | None = None
+    verify: bool = False
+    sample: int = Field(default=2, ge=1, le=10)
+
+
+class OverrideRequest(BaseModel):
+    criterion: str = Field(min_length=1, max_length=20)
+    score: int = Field(ge=1, le=5)
+    reason: str = Field(min_length=3, max_length=2000)
+
+
+async def _read_body(request: Request) -> tuple[dict[str, Any], dict[str, bytes]]:
+    kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if kind.startswith("multipart/"):
+        form = await request.form()
+        upload = form.get("bundle")
+        if upload is None or isinstance(upload, str):
+            raise ReportRefused("send the zip in a form field named 'bundle'")
+        return bundle_from_zip(await upload.read())
+    data = await request.body()
+    if kind in ("application/zip", "application/x-zip-compressed", "application/octet-stream"):
+        return bundle_from_zip(data)
+    try:
+        body = json.loads(data)
+    except (ValueError, UnicodeDecodeError) as e:
+        raise ReportRefused(f"the body is neither a zip nor JSON ({e})") from e
+    if not isinstance(body, dict):
+        raise ReportRefused("the body must be a JSON object")
+    return bundle_from_json(body)
+
+
+async def _completed(
+    request: Request, who: Caller, reports: Reports
+) -> tuple[Bundle, list[str]] | JSONResponse:
+    """The caller's bundle with the lab's runs filled in, or a 422 saying why there is none."""
+    try:
+        report, files = await _read_body(request)
+        return reports.complete(who.name, report, files)
+    except ReportRefused as e:
+        return JSONResponse({"detail": f"not a readable report bundle: {e}"}, status_code=422)
+
+
+@router.post("/reports", status_code=201)
+async def submit(request: Request, who: Caller, reports: ReportsDep) -> Any:
+    """Submit a bundle (JSON, a zip body or a multipart field 'bundle'): a new version each time."""
+    made = await _completed(request, who, reports)
+    if isinstance(made, JSONResponse):
+        return made
+    bundle, warnings = made
+    done = reports.submit(who.name, bundle, warnings)
+    base = f"/api/reports/{done.id}"
+    return {
+        "id": done.id,
+        "version": done.version,
+        "warnings": done.warnings,
+        "links": {
+            "self": base,
+            "version": f"{base}/versions/{done.version}",
+            "feedback": f"{base}/feedback",
+        },
+    }
+
+
+@router.post("/reports/bundle")
+async def export_bundle(request: Request, who: Caller, reports: ReportsDep) -> Response:
+    """The same bundle as a zip to keep or upload elsewhere; nothing is stored."""
+    made = await _completed(request, who, reports)
+    if isinstance(made, JSONResponse):
+        return made
+    bundle, warnings = made
+    name = f"report-{bundle.report['exercise']}.zip"
+    return Response(
+        to_zip(bundle),
+        media_type="application/zip",
+        headers={
+            "Content-Disposition": f'attachment; filename="{name}"',
+            "X-Sedlab-Warnings": str(len(warnings)),
+        },
+    )
+
+
+@router.get("/reports")
+def list_reports(who: Caller, reports: ReportsDep) -> list[dict[str, Any]]:
+    """Your reports with every version (all students' for the instructor)."""
+    return reports.list(owner=None if who.instructor else who.name)
+
+
+def _owned(reports: Reports, who: Caller, report_id: str) -> dict[str, Any]:
+    r = reports.get(report_id)
+    if r is None or not who.may_see(r["owner"]):
+        raise HTTPException(404, f"no report {report_id} of yours")
+    return r
+
+
+@router.get("/reports/gradebook.csv", tags=["instructor"])
+def gradebook(who: Instructor, reports: ReportsDep) -> FileResponse:
+    path = reports.gradebook()
+    if path is None:
+        raise HTTPException(404, "nothing graded yet: POST /api/reports/grade first")
+    return FileResponse(path, media_type="text/csv", filename="gradebook.csv")
+
+
+@router.get("/reports/{report_id}/versions/{version}")
+def version(report_id: ReportId, version: int, who: Caller, reports: ReportsDep) -> FileResponse:
+    _owned(reports, who, report_id)
+    path = reports.version_path(report_id, version)
+    if path is None:
+        raise HTTPException(404, f"report {report_id} has no version {version}")
+    return FileResponse(
+        path, media_type="application/zip", filename=f"report-{report_id[:8]}-v{version}.zip"
+    )
+
+
+@router.get("/reports/{report_id}/feedback", response_class=HTMLResponse)
+def feedback(report_id: ReportId, who: Caller, reports: ReportsDep) -> HTMLResponse:
+    _owned(reports, who, report_id)
+    page = reports.feedback(report_id)
+    if page is None:
+        raise HTTPException(404, f"report {report_id} has not been graded yet")
+    return HTMLResponse(page)
+
+
+@router.post("/reports/grade", tags=["instructor"])
+def grade(body: GradeRequest, who: Instructor, reports: ReportsDep) -> dict[str, Any]:
+    """Grade the latest version of every submitted report; the gradebook comes back."""
+    grades, csv_text, summary = reports.grade(body.exercise, body.sample if body.verify else 0)
+    return {
+        "grades": [to_json(g) for g in grades],
+        "gradebook_csv": csv_text,
+        "summary": summary,
+        "links": {"gradebook": "/api/reports/gradebook.csv"},
+    }
+
+
+@router.post("/reports/{report_id}/override", status_code=201, tags=["instructor"])
+def override(
+    report_id: ReportId, body: OverrideRequest, who: Instructor, reports: ReportsDep
+) -> dict[str, Any]:
+    """Set a criterion's score with a reason; kept, shown on the feedback page and exported."""
+    _owned(reports, who, report_id)
+    graded = reports.list(only=report_id)[0]["grade"]
+    if graded is not None and body.criterion not in {c["id"] for c in graded["criteria"]}:
+        raise HTTPException(422, f"no criterion {body.criterion!r} in this report's rubric")
+    reports.add_override(report_id, body.criterion, body.score, body.reason.strip(), who.name)
+    grades, _, _ = reports.grade(only=report_id)
+    return {"report": report_id, "grade": to_json(grades[0]) if grades else None}

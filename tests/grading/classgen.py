@@ -1,0 +1,396 @@
+"""A class of report bundles made from real engine runs, from excellent to poor.
+
+Each profile says what a student did (which parameters, which values, what figures, what text)
+and which scores the rubric's wording gives that (the reasoning is in each profile's `why`).
+Scenes start from the exercise's own preset (read from exercises/), so nothing is retyped; the
+engine runs each distinct scene once per test session (cached by the scene's hash).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+import subprocess
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from grading import build
+from grading.bundle import Bundle
+from sedlab.exercises import get_key, load, set_key
+
+ROOT = Path(__file__).resolve().parents[2]
+SEDSIM = ROOT / "engine" / "build" / "sedsim"
+EXERCISE = "single-grain-study"
+# the five parameters of exercise 2 and the values a careful student picks (all sensible)
+GOOD = {
+    "particles.diameter": [2.5e-4, 5e-4, 1e-3, 2e-3],
+    "particles.density": [1400, 2650, 4000, 5000],
+    "initial.position": "z",  # z of the start: 1.5, 3, 6, 10 mm (x and y as in the preset)
+    "initial.velocity": "vz",  # vertical start speed 0.05 to 0.45 m/s
+    "fluid.shear_velocity": [0.02, 0.03, 0.06, 0.1],
+}
+NAMES = {
+    "particles.diameter": "grain diameter",
+    "particles.density": "grain density",
+    "initial.position": "start position",
+    "initial.velocity": "start velocity",
+    "fluid.shear_velocity": "shear velocity",
+}
+
+
+def base_scene() -> dict[str, Any]:
+    scene = copy.deepcopy(load().get(EXERCISE)["preset"])
+    set_key(scene, "time.duration", 0.2)
+    set_key(scene, "output.csv", False)
+    return scene
+
+
+def good_values(key: str, n: int = 4) -> list[Any]:
+    base = base_scene()
+    spec = GOOD[key]
+    if spec == "z":
+        x, y, _ = get_key(base, "initial.position")
+        return [[x, y, z] for z in (1.5e-3, 3e-3, 6e-3, 1e-2)][:n]
+    if spec == "vz":
+        return [[0.2, 0, vz] for vz in (0.05, 0.15, 0.3, 0.45)][:n]
+    return list(spec)[:n]
+
+
+class Engine:
+    """Runs scenes with the real engine, each distinct scene once (cache by scene hash)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.cache: dict[str, Path] = {}
+
+    @staticmethod
+    def key(scene: dict[str, Any]) -> str:
+        return hashlib.sha256(json.dumps(scene, sort_keys=True).encode()).hexdigest()[:32]
+
+    def _run(self, scene: dict[str, Any]) -> Path:
+        key = self.key(scene)
+        out = self.folder / key
+        if not (out / "particles.h5").exists():
+            (self.folder / f"{key}.json").write_text(json.dumps(scene))
+            subprocess.run(
+                [str(SEDSIM), f"{key}.json", "output.progress=0", "-o", key],
+                cwd=self.folder,
+                check=True,
+                capture_output=True,
+                timeout=120,
+            )
+        return out / "particles.h5"
+
+    def run_all(self, scenes: list[dict[str, Any]]) -> None:
+        todo = {self.key(s): s for s in scenes if self.key(s) not in self.cache}
+        with ThreadPoolExecutor(max_workers=len(os.sched_getaffinity(0))) as pool:
+            for key, h5 in zip(todo, pool.map(self._run, todo.values()), strict=True):
+                self.cache[key] = h5
+
+    def h5(self, scene: dict[str, Any]) -> Path:
+        return self.cache[self.key(scene)]
+
+
+@dataclass
+class Series:
+    key: str
+    values: list[Any]
+    also: dict[str, list[Any]] = field(default_factory=dict)  # keys changed together with it
+
+
+@dataclass
+class Profile:
+    name: str
+    expect: tuple[int, int]
+    why: str
+    series: list[Series]
+    figures: str = "lab"  # lab | svg | png | png-nometa-one | bare | svg-bare
+    lacks: Callable[[int], list[str]] = lambda i: []  # what figure i leaves out
+    unexplained: tuple[str, ...] = ()  # parameters the text for A does not mention
+    review: bool = False
+    single_runs: bool = False  # each "series" is one run (one run per parameter)
+
+
+def _series(keys: list[str], n: int = 4, **change: list[Any]) -> list[Series]:
+    return [Series(k, change.get(k.replace(".", "_"), good_values(k, n))) for k in keys]
+
+
+ALL = list(GOOD)
+
+
+def profiles() -> list[Profile]:
+    return [
+        Profile(
+            "excellent",
+            (5, 5),
+            "four sensible values per parameter, clean series, full figures",
+            _series(ALL),
+        ),
+        Profile(
+            "excellent-svg",
+            (5, 5),
+            "as excellent, own matplotlib SVGs with readable text",
+            _series(ALL, 3),
+            figures="svg",
+        ),
+        Profile(
+            "excellent-png",
+            (5, 5),
+            "as excellent, own PNGs with metadata files",
+            _series(ALL, 3),
+            figures="png",
+        ),
+        Profile(
+            "two-densities",
+            (4, 5),
+            "A 4: one parameter (density) has a narrow choice of two",
+            _series(ALL, particles_density=[2650, 4000]),
+        ),
+        Profile(
+            "unexplained",
+            (4, 5),
+            "A 4: the text does not explain the shear velocity",
+            _series(ALL),
+            unexplained=("fluid.shear_velocity",),
+        ),
+        Profile(
+            "no-captions",
+            (5, 4),
+            "B 4: systematic throughout, but two graphs miss a caption",
+            _series(ALL),
+            lacks=lambda i: ["caption"] if i in (1, 3) else [],
+        ),
+        Profile(
+            "no-units",
+            (5, 4),
+            "B 4: systematic throughout, but graphs miss their units",
+            _series(ALL),
+            lacks=lambda i: ["units"],
+        ),
+        Profile(
+            "one-single",
+            (3, 3),
+            "start velocity never varied: A 3 (one single value), "
+            "B 3 (series for some parameters only)",
+            _series(ALL[:3] + ALL[4:]),
+        ),
+        Profile(
+            "partly-outside",
+            (3, 5),
+            "A 3: density 6000 kg/m^3 strays above the range",
+            _series(ALL, particles_density=[2650, 4000, 6000]),
+        ),
+        Profile(
+            "confounded",
+            (5, 3),
+            "B 3: the diameter series changes the density too",
+            [
+                Series(
+                    "particles.diameter",
+                    [2.5e-4, 5e-4, 1e-3],
+                    also={"particles.density": [4000, 2650, 1400]},
+                )
+            ]
+            + _series(ALL[1:]),
+        ),
+        Profile(
+            "two-outside",
+            (2, 5),
+            "A 2: density and shear velocity both stray outside",
+            _series(
+                ALL, particles_density=[2650, 4000, 6000], fluid_shear_velocity=[0.03, 0.1, 0.3]
+            ),
+        ),
+        Profile(
+            "mostly-single",
+            (2, 2),
+            "only the diameter varies: A 2 (most single), B 2 (one series of five)",
+            _series(ALL[:1]),
+        ),
+        Profile(
+            "nonsense-density",
+            (2, 5),
+            "A 2: a density of 20000 kg/m^3, denser than lead",
+            _series(ALL, particles_density=[2650, 4000, 20000]),
+        ),
+        Profile(
+            "png-without-metadata",
+            (5, 5),
+            "as excellent; one PNG has no metadata: marked for a human look, not guessed",
+            _series(ALL, 3),
+            figures="png-nometa-one",
+            review=True,
+        ),
+        Profile(
+            "poor",
+            (1, 1),
+            "two runs, three nonsense values changed at once, a bare graph",
+            [
+                Series(
+                    "particles.diameter",
+                    [5e-4, 1e-5],
+                    also={"particles.density": [2650, 20000], "fluid.shear_velocity": [0.03, 1.5]},
+                )
+            ],
+            figures="svg-bare",
+        ),
+        Profile(
+            "one-run-each",
+            (2, 1),
+            "one run per parameter: A 2 (one or two values each), "
+            "B 1 (nothing compared, graphs without titles or labels)",
+            [Series(k, [good_values(k)[2]]) for k in ALL[:3]],
+            figures="bare",
+            single_runs=True,
+        ),
+    ]
+
+
+def scenes_of(p: Profile) -> list[list[dict[str, Any]]]:
+    out = []
+    for s in p.series:
+        runs = []
+        for i, v in enumerate(s.values):
+            scene = base_scene()
+            set_key(scene, s.key, v)
+            for k, vals in s.also.items():
+                set_key(scene, k, vals[i])
+            runs.append(scene)
+        out.append(runs)
+    return out
+
+
+def _text(p: Profile) -> dict[str, str]:
+    keys = list(dict.fromkeys([s.key for s in p.series] + [k for s in p.series for k in s.also]))
+    parts = [
+        f"For the {NAMES[k]} I picked values from the ranges the exercise lists, because "
+        f"they occur in real rivers and sediments."
+        for k in keys
+        if k not in p.unexplained
+    ]
+    parts.append(
+        "Each value lies inside the published range shown on the form, and the sources "
+        "are the tables cited there, such as Wentworth's grain classes."
+    )
+    return {"A": " ".join(parts), "B": "The figures compare the paths of the grain."}
+
+
+def _caption(s: Series, n: int) -> str:
+    return (
+        f"Paths of the grain for {n} values of the {NAMES[s.key]}; all other parameters "
+        f"are held fixed at the exercise's preset."
+    )
+
+
+def _matplotlib_figure(
+    lines: list[tuple[str, Path]], title: str, labelled: bool, fmt: str
+) -> bytes:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5, 3.5))
+    ax = fig.add_subplot()
+    for label, h5 in lines:
+        x, z = build.path_xz(h5)
+        ax.plot(x, z, label=label)
+    if labelled:
+        ax.set_title(title)
+        ax.set_xlabel("streamwise distance x (m)")
+        ax.set_ylabel("height z (m)")
+        ax.legend(fontsize=7)
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        fig.savefig(buf, format=fmt, dpi=60)
+    return buf.getvalue()
+
+
+def make_bundle(p: Profile, engine: Engine, student_no: int) -> Bundle:
+    student = {
+        "name": f"Student {student_no:03d} ({p.name})",
+        "id": f"s{student_no:03d}",
+        "login": f"s{student_no:03d}@uni.example",
+        "section": "Lab A",
+    }
+    files: dict[str, bytes] = {}
+    series, figures = [], []
+    all_scenes = scenes_of(p)
+    if p.single_runs:  # one run per parameter, each its own "series"
+        pass
+    for i, (s, scenes) in enumerate(zip(p.series, all_scenes, strict=True)):
+        sid = f"s{i + 1}"
+        runs, lines = [], []
+        for scene in scenes:
+            h5 = engine.h5(scene)
+            run_id = hashlib.sha256(f"{student['id']}/{Engine.key(scene)}".encode()).hexdigest()[
+                :32
+            ]
+            label = f"{NAMES[s.key]} = {json.dumps(get_key(scene, s.key))}"
+            runs.append(build.run_entry(h5, run_id, label))
+            lines.append((run_id, label, h5))
+        title = f"Grain paths as the {NAMES[s.key]} varies"
+        series.append({"id": sid, "title": title, "varied": s.key, "runs": runs})
+        lacks = p.lacks(i)
+        caption = (
+            ""
+            if "caption" in lacks or p.figures in ("bare", "svg-bare")
+            else _caption(s, len(runs))
+        )
+        fid = f"f{i + 1}"
+        kind = p.figures
+        if kind == "png-nometa-one":
+            kind = "png-nometa" if i == 0 else "png"
+        if kind in ("lab", "bare"):
+            fig = build.lab_figure(fid, sid, lines, title, caption)
+            if "units" in lacks:
+                fig["x"]["unit"] = fig["y"]["unit"] = ""
+            if kind == "bare":
+                fig["title"], fig["x"], fig["y"] = "", {}, {}
+        elif kind in ("svg", "svg-bare"):
+            files[f"figures/{fid}.svg"] = _matplotlib_figure(
+                [(label, h5) for _, label, h5 in lines], title, kind == "svg", "svg"
+            )
+            fig = {
+                "id": fid,
+                "kind": "svg",
+                "series": sid,
+                "file": f"figures/{fid}.svg",
+                "caption": caption,
+            }
+        else:
+            files[f"figures/{fid}.png"] = _matplotlib_figure(
+                [(label, h5) for _, label, h5 in lines], title, True, "png"
+            )
+            fig = {
+                "id": fid,
+                "kind": "png",
+                "series": sid,
+                "file": f"figures/{fid}.png",
+                "caption": caption,
+            }
+            if kind == "png":
+                meta = {
+                    "title": title,
+                    "x_label": "streamwise distance x (m)",
+                    "y_label": "height z (m)",
+                }
+                files[f"figures/{fid}.json"] = json.dumps(meta).encode()
+                fig["meta"] = f"figures/{fid}.json"
+        figures.append(fig)
+    report = build.report(student, EXERCISE, _text(p), series, figures)
+    files["report.json"] = json.dumps(report).encode()
+    return Bundle(report=report, files=files, source=p.name)
+
+
+def make_class(engine: Engine, first: int = 1) -> list[tuple[Profile, Bundle]]:
+    ps = profiles()
+    engine.run_all([sc for p in ps for runs in scenes_of(p) for sc in runs])
+    return [(p, make_bundle(p, engine, first + i)) for i, p in enumerate(ps)]

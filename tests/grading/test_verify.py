@@ -1,0 +1,46 @@
+"""--verify re-runs a sample of each report's scenes and catches numbers they do not give."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from grading.bundle import Bundle, Item
+from grading.grade import VERIFY_CAP, catalog, grade_items
+from grading.summary import summarize
+from grading.verify import rerun
+from tests.grading.classgen import Engine, Profile, base_scene
+
+
+def test_rerun_gives_the_same_numbers(engine: Engine) -> None:
+    scene = base_scene()
+    engine.run_all([scene])
+    assert rerun(json.loads(json.dumps(scene))) == summarize(engine.h5(scene))
+
+
+def test_tampered_numbers_are_caught(klass: list[tuple[Profile, Bundle]]) -> None:
+    honest = next(b for p, b in klass if p.name == "excellent")
+    forged = json.loads(json.dumps(honest.report))
+    forged["student"]["id"] = "forger"
+    for s in forged["series"]:
+        for r in s["runs"]:
+            r["summary"]["max_height"] *= 1.5  # claims higher hops than the scene gives
+    items = [Item("honest", honest), Item("forged", Bundle(forged, {}, "forged"))]
+    grades = {g.student["id"]: g for g in grade_items(items, catalog(), verify_sample=2)}
+    ok, bad = grades[honest.student["id"]], grades["forger"]
+    assert len(ok.verify) == 2 and not ok.review and ok.criteria[1].score == 5
+    assert len(bad.verify) == 2 and bad.review
+    assert "max_height" in bad.verify[0] and "in the report but" in bad.verify[0]
+    assert bad.criteria[1].score == VERIFY_CAP
+    assert "numbers the scenes do not produce" in bad.criteria[1].shortcomings
+
+
+def test_unsafe_scene_is_not_run(tmp_path: Path) -> None:
+    scene = base_scene()
+    scene["fluid"] = {"profile": "table", "table": "/etc/passwd"}
+    try:
+        rerun(scene)
+    except Exception as e:
+        assert "names a file" in str(e)
+    else:
+        raise AssertionError("a scene naming a file was run")
