@@ -28,6 +28,7 @@ COPY --from=build /opt/sedlab/.venv .venv
 COPY --from=build /opt/sedlab/engine/build/sedsim engine/build/sedsim
 COPY server server
 COPY sedlab sedlab
+COPY grading grading
 COPY web web
 COPY exercises exercises
 ENV SEDLAB_HOST=0.0.0.0 \
