@@ -95,7 +95,8 @@ def test_ranges_have_units_sources_and_lie_within_the_engine(schema: dict[str, A
         limits = engine_limits(schema, key)
         assert limits is not None, f"{key} is not an engine key"
         if "choices" in row:
-            assert set(row["choices"]) <= set(limits["enum"]), key
+            allowed = [True, False] if limits.get("type") == "boolean" else limits["enum"]
+            assert all(c in allowed for c in row["choices"]), key
         else:
             assert limits["minimum"] <= row["min"] < row["max"] <= limits["maximum"], key
             for typical in row.get("typical", []):
@@ -208,13 +209,36 @@ def test_preset_runs_in_its_stated_time(ex: dict[str, Any]) -> None:
     assert took < ex["expected_seconds"], f"{ex['id']} took {took:.1f} s"
 
 
-def test_pending_features_name_their_engine_keys(schema: dict[str, Any]) -> None:
-    pending = [ex for ex in EXERCISES if "pending" in ex]
-    assert {ex["id"] for ex in pending} == {"velocity-profiles", "magnus-force"}
-    for ex in pending:
-        for item in ex["pending"]["engine_keys"]:
-            section, name = item["key"].split(".")
-            assert section in schema["properties"], item
-            limits = engine_limits(schema, item["key"])
-            if limits is not None and "min" in item:  # landed in the engine: ranges must fit
-                assert limits["minimum"] <= item["min"] and item["max"] <= limits["maximum"]
+def test_the_table_profile_and_the_magnus_force_are_open(schema: dict[str, Any]) -> None:
+    """Once pending, now in the engine: exercise 10 offers the CFD table, 11 the Magnus fields."""
+    assert not [ex["id"] for ex in EXERCISES if "pending" in ex]
+    profiles = CATALOG.get("velocity-profiles")
+    assert profiles is not None
+    profile = next(f for f in profiles["fields"] if f["key"] == "fluid.profile")
+    assert "table" in profile["choices"]
+    done = subprocess.run(
+        [
+            str(ROOT / "bin" / "sedlab"),
+            "profile",
+            str(ROOT / "exercises/profiles/loglaw-sample.csv"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert profiles["preset"]["fluid"]["table"] == json.loads(done.stdout)["fluid"]["table"]
+    scene, _, problems = apply_changes(profiles, {"fluid.profile": "table"})
+    assert not problems
+    set_key(scene, "time.duration", 0.01)
+    assert engine_run(scene)[0] == 0
+
+    magnus = CATALOG.get("magnus-force")
+    assert magnus is not None
+    keys = [f["key"] for f in magnus["fields"]]
+    assert {"forces.magnus", "initial.spin", "forces.magnus_coefficient"} <= set(keys)
+    for key in keys:
+        assert engine_limits(schema, key) is not None, key
+    scene, _, problems = apply_changes(magnus, {"initial.spin": [0, -2000, 0]})
+    assert not problems and scene["forces"]["magnus"] is True
+    set_key(scene, "time.duration", 0.01)
+    assert engine_run(scene)[0] == 0

@@ -49,6 +49,7 @@ class Service:
             "SEDLAB_PORT": str(port),
             "SEDLAB_VAR_DIR": str(var),
             "SEDLAB_CORES": "2",
+            "SEDLAB_MAX_GRAINS": "150",  # a limit only the server knows, for the refusal test
             "SEDLAB_INSTRUCTOR_TOKEN": "web-test-teacher",
             "SEDLAB_PROGRESS_INTERVAL_SECONDS": "0.1",
             "SEDLAB_CANCEL_GRACE_SECONDS": "2",

@@ -1,7 +1,11 @@
-"""A student works through the single-grain exercises in a real browser against the real service."""
+"""A student works through the lesson's exercises (read from /api/exercises, that is exercises/)
+in a real browser against the real service: single runs, refusals, a blow-up, a parameter study,
+the phone layout, the timing sweep, the table profile and the Magnus force."""
 
 from __future__ import annotations
 
+import csv
+import io
 import xml.etree.ElementTree as ET
 import zipfile
 from collections.abc import Callable
@@ -14,6 +18,12 @@ from playwright.sync_api import Page, expect
 from tests.web.conftest import Service
 
 STUDY = "Exercise 2: a parameter study of one grain"
+FIRST = "Exercise 1: run the single-grain model"
+COLLIDING = "Exercise 4: colliding grains"
+TIMING = "Exercise 5: the parallel code and its timing study"
+PROFILES = "Further exercise: other velocity profiles"
+MAGNUS = "Further exercise: a spinning grain and the Magnus force"
+SWEEP_SECONDS = 60_000  # ms for a sweep of four tiny runs
 RUN_SECONDS = 30_000  # ms a short run may take, mpirun's start and the exports included
 SHOWN = ["#form-error", "#progress-text", "#progress-status", "#result-title"]
 
@@ -25,10 +35,14 @@ def sign_in(page: Page, service: Service, name: str) -> None:
     expect(page.locator("#who")).to_have_text(f"Signed in as {name}")
 
 
-def open_study(page: Page) -> None:
-    page.get_by_role("link", name=STUDY).click()
-    expect(page.get_by_role("heading", name=STUDY)).to_be_visible()
+def open_exercise(page: Page, title: str) -> None:
+    page.get_by_role("link", name=title, exact=True).click()
+    expect(page.get_by_role("heading", name=title)).to_be_visible()
     expect(page.locator("#exercise-title")).to_be_focused()
+
+
+def open_study(page: Page) -> None:
+    open_exercise(page, STUDY)
 
 
 def run_and_wait(page: Page, label: str, **fields: str) -> None:
@@ -68,14 +82,17 @@ def test_a_run_from_the_form_to_the_vtk_zip(
     expect(page.get_by_role("heading", name="Sign in")).to_be_visible()
     shot(page, "01-sign-in")
     sign_in(page, service, "alex")
-    expect(page.locator("#exercise-list li")).to_have_count(2)
+    titles = [e["title"] for e in httpx.get(f"{service.url}/api/exercises").json()["exercises"]]
+    assert len(titles) == 12
+    expect(page.locator("#exercise-list li")).to_have_text(titles)
     open_study(page)
     # the form shows each field with its unit, the engine's default and range
     diameter = page.get_by_label("Grain diameter (m)")
     expect(diameter).to_have_value("0.0005")
     help_text = page.locator('[data-key="particles.diameter"] .help')
     expect(help_text).to_contain_text("default 0.0005 m")
-    expect(help_text).to_contain_text("allowed here 1e-05 to 0.01 m (engine: 1e-06 to 0.1 m)")
+    expect(help_text).to_contain_text("allowed here 6.25e-05 to 0.002 m (engine: 1e-06 to 0.1 m)")
+    expect(help_text).to_contain_text("Range: Wentworth grain-size classes")  # its source
     expect(page.locator("#exercise-rubric th[scope=row]")).to_have_text(
         ["A. Choice of parameter values", "B. Model behaviour as one parameter varies"]
     )
@@ -104,8 +121,8 @@ def test_a_run_from_the_form_to_the_vtk_zip(
     expect(first).to_contain_text("height above the bed z (m)")
     expect(first).to_contain_text("d = 0.001 m")  # the caption says what was run
     points = first.locator("polyline").get_attribute("points") or ""
-    assert len(points.split()) == 1001  # every stored frame of this short run
-    expect(page.locator("#preview-time")).to_have_text("t = 0 s (frame 1 of 1001)")
+    assert len(points.split()) == 201  # every stored frame: 1 s at output.interval 0.005 s
+    expect(page.locator("#preview-time")).to_have_text("t = 0 s (frame 1 of 201)")
     page.get_by_role("button", name="Play").click()
     expect(page.get_by_role("button", name="Pause")).to_be_visible()
     page.wait_for_function("document.getElementById('preview-frame').value > 10")
@@ -121,7 +138,7 @@ def test_a_run_from_the_form_to_the_vtk_zip(
         pvd = ET.fromstring(zf.read("particles.pvd"))
     vtps = [n for n in names if n.startswith("frames/") and n.endswith(".vtp")]
     datasets = pvd.findall("./Collection/DataSet")
-    assert len(vtps) == len(datasets) == 1001
+    assert len(vtps) == len(datasets) == 201
     assert {d.get("file") for d in datasets} == set(vtps)
     assert float(datasets[-1].get("timestep", "0")) == 1.0
 
@@ -151,7 +168,7 @@ def test_bad_values_are_refused_with_the_servers_reasons(
     page.get_by_label("Grain diameter (m)").fill("0.05")
     expect(error).to_have_text(
         "particles.diameter: value 0.05 m is outside this exercise's range; "
-        "allowed 1e-05 to 0.01 m (the engine allows 1e-06 to 0.1 m)"
+        "allowed 6.25e-05 to 0.002 m (the engine allows 1e-06 to 0.1 m)"
     )
     page.get_by_role("button", name="Run", exact=True).click()
     expect(page.locator("#form-error")).to_contain_text("Not sent: 3 field(s) refused")
@@ -159,15 +176,17 @@ def test_bad_values_are_refused_with_the_servers_reasons(
     expect(page.get_by_label("Grain diameter (m)")).to_have_attribute("aria-invalid", "true")
     shot(page, "04-refused-on-the-spot")
 
-    # a refusal only the server can make (too many steps) is shown at its field too
     page.get_by_role("button", name="Back to the exercise's values").click()
     expect(error).to_be_empty()
-    page.get_by_label("Time step (s)").fill("1e-8")
-    page.get_by_label("Simulated time (s)").fill("10")
+
+    # a refusal only the server can make (this service's grain limit) is shown at its field too
+    open_exercise(page, COLLIDING)
+    page.get_by_label("Number of grains").fill("200")
+    expect(page.locator('[data-key="particles.count"] .error')).to_be_empty()
     page.get_by_role("button", name="Run", exact=True).click()
     expect(page.locator("#form-error")).to_contain_text("The server refused the run")
-    expect(page.locator('[data-key="time.duration"] .error')).to_contain_text(
-        "time.duration: 1000000000 steps (time.duration / time.dt); this service allows at most"
+    expect(page.locator('[data-key="particles.count"] .error')).to_have_text(
+        "particles.count: 200 grains; this service allows at most 150"
     )
     shot(page, "05-refused-by-the-server")
     assert page.evaluate("fetch('/api/runs').then(r => r.json())") == []
@@ -179,7 +198,7 @@ def test_a_long_run_is_cancelled(
     page = new_page()
     sign_in(page, service, "casey")
     open_study(page)
-    page.get_by_label("Time step (s)").fill("1e-7")
+    page.get_by_label("Time step (s)").fill("1e-6")  # the smallest the exercise allows: 1e7 steps
     page.get_by_label("Simulated time (s)").fill("10")
     page.get_by_label("Label for this run").fill("long run")
     page.get_by_role("button", name="Run", exact=True).click()
@@ -200,7 +219,7 @@ def test_a_blow_up_names_a_stable_time_step(
 ) -> None:
     page = new_page()
     sign_in(page, service, "drew")
-    open_study(page)
+    open_exercise(page, FIRST)  # the exercise on integrators allows time steps up to 0.02 s
     page.get_by_label("Time integrator").select_option("euler")
     run_and_wait(page, "euler, large dt", **{"Time step (s)": "0.02"})
     message = page.locator("#result-message")
@@ -276,3 +295,115 @@ def test_phone_screen_keyboard_and_labels(
     )
     assert page.evaluate("document.documentElement.scrollWidth <= window.innerWidth")
     shot(page, "11-phone-result")
+
+
+def test_a_timing_sweep_gives_its_table_and_speedup_chart(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page()
+    sign_in(page, service, "gale")
+    open_exercise(page, TIMING)
+    expect(page.locator("#run")).to_be_hidden()  # a sweep exercise has no single-run form
+    ranks = page.get_by_label("Rank counts")
+    expect(ranks).to_have_value("1, 2, 4, 8")  # the exercise's defaults
+    expect(page.get_by_label("Grain counts")).to_have_value("200, 400, 800, 1200")
+    expect(page.get_by_label("Parallel modes")).to_have_value("0")
+    expect(page.locator("#sweep-count")).to_contain_text("This sweep is 48 runs")
+    ranks.fill("1, 2, 16")
+    expect(page.locator('[data-key="sweep.ranks"] .error')).to_have_text(
+        "sweep.ranks: 16 is outside this exercise's range; allowed 1 to 8"
+    )
+    ranks.fill("1, 2")
+    page.get_by_label("Grain counts").fill("50, 100")
+    page.get_by_label("Runs per point").fill("1")
+    expect(page.locator("#sweep-count")).to_contain_text("This sweep is 4 runs")
+    page.get_by_role("button", name="Run the sweep").click()
+    expect(page.locator("#sweep-status")).to_contain_text("Running:")
+    expect(page.locator("#sweep-status")).to_have_text(
+        "Finished: 4 of 4 runs timed.", timeout=SWEEP_SECONDS
+    )
+    rows = page.locator("#sweep-timing tbody tr")
+    expect(rows).to_have_count(4)
+    expect(page.locator("#sweep-timing caption")).to_contain_text("This machine has 2 cores")
+    headers = page.locator("#sweep-timing thead th")
+    for name in ["Wall time, median (s)", "Speedup", "Efficiency", "Karp-Flatt", "Comm. (s)"]:
+        expect(headers.filter(has_text=name)).to_have_count(1)
+    expect(headers.filter(has_text="Comm. (s)")).to_have_attribute(
+        "title", "median of the mean communication time per rank, s"
+    )
+    one = page.locator('#sweep-timing tr[data-ranks="1"][data-grains="50"] td')
+    expect(one.nth(3)).to_have_text("1.00")  # speedup on one rank (one mode: no mode column)
+    two = page.locator('#sweep-timing tr[data-ranks="2"][data-grains="100"] td')
+    assert float(two.nth(3).text_content() or "0") > 0
+    expect(page.locator("#sweep-summary li").first).to_contain_text("grains:")
+
+    chart = page.locator("#sweep-speedup svg.plot")
+    expect(chart.locator("title")).to_have_text("Strong scaling: speedup against ranks")
+    expect(chart).to_contain_text("ideal, S = p")
+    expect(chart).to_contain_text("Amdahl fit, f =")
+    expect(chart.locator("circle.filled")).to_have_count(4)  # a marker per point, no oversubscribed
+    expect(page.locator("#sweep-efficiency svg.plot title")).to_have_text(
+        "Parallel efficiency against ranks"
+    )
+    with page.expect_download() as info:
+        page.locator("#sweep-downloads").get_by_role("link", name="table.csv").click()
+    table = list(csv.DictReader(io.StringIO(Path(info.value.path()).read_text())))
+    assert [(r["grains"], r["ranks"]) for r in table] == [
+        ("50", "1"),
+        ("50", "2"),
+        ("100", "1"),
+        ("100", "2"),
+    ]
+    link = page.locator("#sweep-downloads").get_by_role("link", name="speedup.svg")
+    r = httpx.get(
+        f"{service.url}{link.get_attribute('href')}", headers=service.student("gale"), timeout=60
+    )
+    assert r.status_code == 200 and b"<svg" in r.content
+    # the sweep's runs stay out of the run history of the single-run exercises
+    open_study(page)
+    expect(page.locator("#history")).to_be_hidden()
+    open_exercise(page, TIMING)  # coming back shows the last sweep again
+    expect(page.locator("#sweep-timing tbody tr")).to_have_count(4)
+    page.locator("#sweep").scroll_into_view_if_needed()
+    shot(page, "12-timing-sweep")
+
+
+def test_the_table_profile_and_the_magnus_force(
+    new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
+) -> None:
+    page = new_page()
+    sign_in(page, service, "harper")
+    open_exercise(page, PROFILES)
+    page.get_by_label("Velocity profile", exact=True).select_option("table")
+    expect(page.locator("#exercise-text")).to_contain_text("loglaw-sample.csv")
+    run_and_wait(page, "CFD table")
+    expect(page.locator("#result-message")).to_contain_text("The run finished.")
+    caption = page.locator("#plots svg.plot").first.locator("desc")
+    expect(caption).to_contain_text("table profile of 40 samples")
+
+    open_exercise(page, MAGNUS)
+    expect(page.get_by_label("Magnus force", exact=True)).to_be_checked()
+    expect(page.locator('[data-key="initial.spin"] .help')).to_contain_text(
+        "each component allowed here -2000 to 2000 rad/s"
+    )
+    page.get_by_label("wy").fill("-2500")
+    expect(page.locator('[data-key="initial.spin"] .error')).to_contain_text(
+        "outside this exercise's range"
+    )
+    run_and_wait(page, "backspin", wy="-1500")
+    expect(page.locator("#result-message")).to_contain_text("The run finished.")
+    run_and_wait(page, "topspin", wy="1500")
+    expect(page.locator("#plots svg.plot").first.locator("desc")).to_contain_text(
+        "Magnus force on (C = 1), spin [0, 1500, 0] rad/s"
+    )
+    page.get_by_label('Overlay run "backspin"').check()
+    page.get_by_label('Overlay run "topspin"').check()
+    overlay = page.locator("#overlay svg.plot")
+    expect(overlay.locator("title")).to_have_text("Trajectories as initial.spin varies")
+    ends = page.evaluate(
+        """[...document.querySelectorAll('#overlay polyline')]
+           .map(p => p.getAttribute('points').split(' ').length)"""
+    )
+    assert len(ends) == 2
+    page.locator("#history").scroll_into_view_if_needed()
+    shot(page, "13-magnus-overlay")

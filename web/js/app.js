@@ -1,12 +1,15 @@
-// The sedlab page: sign in, exercises, run form, live progress, result, run history.
+// The sedlab page: sign in, exercises, run form, live progress, result, run history, and the
+// timing sweep of the exercises that have one (sweep.js).
 import { short } from "./format.js";
 import { fieldSpec, getKey, setKey } from "./fields.js";
 import { RunForm, el } from "./form.js";
-import { linePlot, saveSvg } from "./plot.js";
+import { figureLinks, linePlot, savableFigure } from "./plot.js";
 import { Preview } from "./preview.js";
+import { SweepPanel } from "./sweep.js";
 
 const $ = (id) => document.getElementById(id);
 const POLL_MS = 700;
+const SWEEP_RUN = /^sweep [0-9a-f]{8}: /; // runs a sweep queued: shown in its table, not the history
 const FINISHED = new Set(["succeeded", "failed", "cancelled", "timed_out", "lost"]);
 const STATUS_WORDS = {
   queued: "waiting for a free core",
@@ -122,7 +125,7 @@ function showSignIn() {
 }
 
 async function loadExercises() {
-  const sources = (document.querySelector('meta[name="sedlab-exercises"]')?.content || "exercises.json")
+  const sources = (document.querySelector('meta[name="sedlab-exercises"]')?.content || "/api/exercises")
     .split(/\s+/)
     .filter(Boolean);
   let last = null;
@@ -171,13 +174,13 @@ function selectExercise(id, focus) {
   }
   $("exercise").hidden = false;
   $("exercise-title").textContent = ex.title;
-  $("exercise-text").replaceChildren(...(ex.text || []).map((p) => el("p", { text: p })));
+  $("exercise-text").replaceChildren(...(ex.text || []).map((p) => el("p", {}, ...withCode(p))));
   $("exercise-handin").replaceChildren(...(ex.hand_in || []).map((p) => el("li", { text: p })));
-  $("exercise-rubric").replaceChildren(rubricTable(ex.rubric || []));
+  $("exercise-rubric").replaceChildren(rubricTable(ex.rubric || [], ex.grading));
 
   const missing = [];
   const specs = [];
-  for (const f of ex.fields || []) {
+  for (const f of (ex.fields || []).filter((f) => !f.key.startsWith("sweep."))) {
     const spec = fieldSpec(state.schema, f);
     if (spec) specs.push(spec);
     else missing.push(f.key);
@@ -186,15 +189,37 @@ function selectExercise(id, focus) {
     ? `This exercise names fields the engine does not have: ${missing.join(", ")}`
     : "";
   state.form = new RunForm($("fields"), specs, ex.preset || {});
-  $("run").hidden = false;
+  // an exercise of sweeps only (no scene fields) has no run form, and no single runs to show
+  const single = specs.length > 0;
+  $("run").hidden = !single;
+  if (!single) {
+    $("result").hidden = true;
+    if (!state.follow) $("progress-panel").hidden = true;
+  }
   $("run-label").value = "";
   $("form-error").textContent = "";
   renderHistory();
+  sweeps ??= new SweepPanel(api, $);
+  sweeps.show(ex);
   if (focus) $("exercise-title").focus();
 }
 
-function rubricTable(rubric) {
-  if (!rubric.length) return el("p", { text: "This exercise is not graded." });
+// `text` with its `backticked` parts as <code>, as the exercise files write commands and keys.
+function withCode(text) {
+  return text.split(/`([^`]+)`/).map((part, i) => (i % 2 ? el("code", { text: part }) : part));
+}
+
+function rubricTable(rubric, grading) {
+  if (!rubric.length) {
+    const checks = grading?.checks || [];
+    if (!checks.length) return el("p", { text: "This exercise is not graded." });
+    return el(
+      "div",
+      {},
+      el("p", { text: "Not scored in points; the instructor checks that:" }),
+      el("ul", {}, ...checks.map((c) => el("li", { text: c }))),
+    );
+  }
   const rows = rubric.map((r) =>
     el(
       "tr",
@@ -350,17 +375,40 @@ function sceneCaption(run, data) {
   return (
     `Run "${run.label}": ${shown} grain(s), d = ${valueText("particles.diameter", s.particles?.diameter)}, ` +
     `rho_s = ${valueText("particles.density", s.particles?.density)}, ` +
-    `u* = ${valueText("fluid.shear_velocity", s.fluid?.shear_velocity)} (${s.fluid?.profile} profile); ` +
+    `${flowWords(s)}; ${spinWords(s)}` +
     `${s.time?.integrator} integrator, dt = ${valueText("time.dt", s.time?.dt)}; ${span}, ` +
     `${data.frames} frames stored.`
   );
 }
 
-function plotFigure(svg, filename) {
-  const save = el("button", { type: "button", class: "secondary small", text: "Save this plot (SVG)" });
-  save.addEventListener("click", () => saveSvg(svg, filename));
-  return el("figure", { class: "plot-figure" }, svg, save);
+// The flow in a caption, by the numbers its profile uses.
+function flowWords(s) {
+  const f = s.fluid || {};
+  const U = valueText("fluid.velocity", f.velocity);
+  switch (f.profile) {
+    case "still":
+      return "still water";
+    case "uniform":
+      return `uniform flow U = ${U}`;
+    case "linear":
+      return `linear profile, U = ${U} at H = ${valueText("fluid.depth", f.depth)}`;
+    case "power":
+      return `power profile, U = ${U} at H = ${valueText("fluid.depth", f.depth)}, p = ${short(f.power_exponent)}`;
+    case "table":
+      return `table profile of ${Array.isArray(f.table) ? f.table.length : "its"} samples`;
+    default:
+      return `log profile, u* = ${valueText("fluid.shear_velocity", f.shear_velocity)}`;
+  }
 }
+
+function spinWords(s) {
+  if (!s.forces?.magnus) return "";
+  const c = s.forces.magnus_coefficient ?? 1;
+  return `Magnus force on (C = ${short(c)}), spin ${valueText("initial.spin", s.initial?.spin ?? [0, 0, 0])}; `;
+}
+
+const plotFigure = (svg, filename) => savableFigure(svg, filename);
+const download = (href, text) => el("a", { href, download: "", text });
 
 function resultPlots(run, data) {
   const caption = sceneCaption(run, data);
@@ -413,6 +461,7 @@ function resultPlots(run, data) {
 }
 
 let preview = null;
+let sweeps = null;
 
 async function showResult(run) {
   state.run = run;
@@ -461,18 +510,8 @@ function downloadItems(run) {
     .map(([name, words]) =>
       el("li", {}, el("a", { href: files[name], download: "", text: name }), ` ${words}`),
     );
-  const figures = Object.keys(files).filter((n) => n.startsWith("figures/"));
-  if (figures.length) {
-    items.push(
-      el(
-        "li",
-        {},
-        "Figures: ",
-        ...figures.flatMap((n, i) => [i ? ", " : "", el("a", { href: files[n], download: "", text: n.slice(8) })]),
-      ),
-    );
-  }
-  return items;
+  const figures = figureLinks(files, "Figures: ", download);
+  return figures ? [...items, figures] : items;
 }
 
 // A blow-up names a stable time step: offer to put it into the form.
@@ -495,7 +534,7 @@ function offerStableStep(run) {
 
 async function refreshHistory() {
   try {
-    state.runs = (await api("/api/runs")).reverse();
+    state.runs = (await api("/api/runs")).filter((r) => !SWEEP_RUN.test(r.label)).reverse();
   } catch {
     return;
   }
@@ -504,7 +543,7 @@ async function refreshHistory() {
 
 function renderHistory() {
   if (!state.exercise) return;
-  $("history").hidden = state.runs.length === 0;
+  $("history").hidden = state.runs.length === 0 || $("run").hidden;
   const keys = (state.exercise.fields || []).map((f) => f.key);
   const rows = state.runs.map((run) => {
     const box = el("input", {

@@ -14,6 +14,7 @@ export function fieldSpec(schema, exField) {
     key: exField.key,
     label: exField.label || exField.key,
     note: exField.note || "",
+    source: exField.source || "", // where the exercise's range comes from (ranges.json)
     unit: prop["x-unit"] || "",
     help: prop.description || "",
     default: prop.default,
@@ -32,7 +33,9 @@ export function fieldSpec(schema, exField) {
   } else if (prop.type === "boolean") {
     spec.kind = "boolean";
   } else if (Array.isArray(prop.enum)) {
-    Object.assign(spec, { kind: "choice", choices: prop.enum });
+    // An exercise may offer fewer choices than the engine has (its `choices`, from ranges.json).
+    const offered = Array.isArray(exField.choices) ? prop.enum.filter((c) => exField.choices.includes(c)) : [];
+    Object.assign(spec, { kind: "choice", choices: offered.length ? offered : prop.enum });
   } else if (prop.type === "array" && prop.items?.type === "number") {
     const n = prop.minItems || 3;
     Object.assign(spec, {

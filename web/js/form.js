@@ -45,6 +45,8 @@ class Field {
       spec.note ? ` ${spec.note[0].toUpperCase()}${spec.note.slice(1)}.` : "",
       el("br"),
       el("span", { class: "description", text: spec.help }),
+      spec.source ? el("br") : null,
+      spec.source ? el("span", { class: "source", text: `Range: ${spec.source}.` }) : null,
     );
     this.root = el("div", { class: "field", "data-key": spec.key });
     if (spec.kind === "vector") {

@@ -41,8 +41,8 @@ function range(values) {
   return [lo, hi];
 }
 
-function ticks([lo, hi], count) {
-  const step = niceStep(hi - lo, count);
+function ticks([lo, hi], count, integer = false) {
+  const step = integer ? Math.max(1, Math.round(niceStep(hi - lo, count))) : niceStep(hi - lo, count);
   const out = [];
   for (let t = Math.ceil(lo / step) * step; t <= hi + step * 1e-9; t += step) {
     out.push(Math.abs(t) < step * 1e-9 ? 0 : t);
@@ -64,9 +64,11 @@ function wrap(text, width) {
   return lines;
 }
 
-// series: [{label, x: [...], y: [...]}]; returns an <svg> element.
+// series: [{label, x: [...], y: [...]}]; returns an <svg> element. A series may also set its
+// `colour` and `dash`, `line: false` (markers only), `markers: true` (a circle at each point) and
+// `hollow: [...]` (true where that point's circle is drawn open, e.g. an oversubscribed run).
 // On a narrow screen the plot is drawn narrower, so that its text stays readable.
-export function linePlot({ title, xlabel, ylabel, series, caption = "", yFromZero = false }) {
+export function linePlot({ title, xlabel, ylabel, series, caption = "", yFromZero = false, xIntegers = false }) {
   const id = `plot-${++plotCount}`;
   const W = window.innerWidth < 600 ? 420 : 640;
   const columns = W < 600 ? 1 : 2;
@@ -86,7 +88,7 @@ export function linePlot({ title, xlabel, ylabel, series, caption = "", yFromZer
   svg.append(svgEl("desc", { id: `${id}-desc` }, `${xlabel} against ${ylabel}. ${caption}`));
   svg.append(svgEl("rect", { x: 0, y: 0, width: W, height: H, fill: "#ffffff" }));
 
-  const xr = ticks(range(series.flatMap((s) => s.x)), W < 600 ? 4 : 6);
+  const xr = ticks(range(series.flatMap((s) => s.x)), W < 600 ? 4 : 6, xIntegers);
   const yData = range(series.flatMap((s) => s.y));
   const yr = ticks(yFromZero ? [Math.min(0, yData[0]), yData[1]] : yData, 5);
   const px = (v) => M.left + ((v - xr.lo) / (xr.hi - xr.lo)) * (W - M.left - M.right);
@@ -128,19 +130,41 @@ export function linePlot({ title, xlabel, ylabel, series, caption = "", yFromZer
     ),
   );
 
+  const colourOf = (s, i) => s.colour || COLOURS[i % COLOURS.length];
+  const dashOf = (s, i) => s.dash ?? DASHES[i % DASHES.length];
   series.forEach((s, i) => {
     const points = s.x.map((x, k) => `${px(x).toFixed(1)},${py(s.y[k]).toFixed(1)}`).join(" ");
-    svg.append(
-      svgEl("polyline", {
-        points,
-        fill: "none",
-        stroke: COLOURS[i % COLOURS.length],
-        "stroke-width": 2,
-        "stroke-dasharray": DASHES[i % DASHES.length],
-        "stroke-linejoin": "round",
-        "data-series": s.label || "",
-      }),
-    );
+    if (s.line !== false) {
+      svg.append(
+        svgEl("polyline", {
+          points,
+          fill: "none",
+          stroke: colourOf(s, i),
+          "stroke-width": 2,
+          "stroke-dasharray": dashOf(s, i),
+          "stroke-linejoin": "round",
+          "data-series": s.label || "",
+        }),
+      );
+    }
+    if (s.markers) {
+      const dots = svgEl("g", { "data-markers": s.label || "" });
+      s.x.forEach((x, k) => {
+        const open = Boolean(s.hollow?.[k]);
+        dots.append(
+          svgEl("circle", {
+            cx: px(x).toFixed(1),
+            cy: py(s.y[k]).toFixed(1),
+            r: 4.5,
+            fill: open ? "#ffffff" : colourOf(s, i),
+            stroke: colourOf(s, i),
+            "stroke-width": 2,
+            class: open ? "hollow" : "filled",
+          }),
+        );
+      });
+      svg.append(dots);
+    }
   });
 
   let y = PLOT_H + 4;
@@ -148,19 +172,22 @@ export function linePlot({ title, xlabel, ylabel, series, caption = "", yFromZer
     series.forEach((s, i) => {
       const x = M.left + (i % columns) * 280;
       const row = PLOT_H + 4 + Math.floor(i / columns) * 18;
-      const colour = COLOURS[i % COLOURS.length];
-      svg.append(
-        svgEl("line", {
-          x1: x,
-          x2: x + 28,
-          y1: row,
-          y2: row,
-          stroke: colour,
-          "stroke-width": 2.5,
-          "stroke-dasharray": DASHES[i % DASHES.length],
-        }),
-        svgEl("text", { x: x + 34, y: row + 4, "font-size": 12.5 }, s.label || `series ${i + 1}`),
-      );
+      const colour = colourOf(s, i);
+      if (s.line !== false) {
+        svg.append(
+          svgEl("line", {
+            x1: x,
+            x2: x + 28,
+            y1: row,
+            y2: row,
+            stroke: colour,
+            "stroke-width": 2.5,
+            "stroke-dasharray": dashOf(s, i),
+          }),
+        );
+      }
+      if (s.markers) svg.append(svgEl("circle", { cx: x + 14, cy: row, r: 4.5, fill: colour }));
+      svg.append(svgEl("text", { x: x + 34, y: row + 4, "font-size": 12.5 }, s.label || `series ${i + 1}`));
     });
     y += legendRows * 18;
   }
@@ -181,4 +208,25 @@ export function saveSvg(svg, filename) {
   a.click();
   a.remove();
   setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+
+// A plot in a <figure> with its "Save this plot (SVG)" button.
+export function savableFigure(svg, filename, attrs = {}) {
+  const save = document.createElement("button");
+  Object.assign(save, { type: "button", className: "secondary small", textContent: "Save this plot (SVG)" });
+  save.addEventListener("click", () => saveSvg(svg, filename));
+  const figure = document.createElement("figure");
+  figure.className = "plot-figure";
+  for (const [k, v] of Object.entries(attrs)) figure.setAttribute(k, v);
+  figure.append(svg, save);
+  return figure;
+}
+
+// "Figures: a.svg, a.png, ..." for the download list: the names under figures/ of `files`.
+export function figureLinks(files, lead, link) {
+  const names = Object.keys(files).filter((n) => n.startsWith("figures/"));
+  if (!names.length) return null;
+  const li = document.createElement("li");
+  li.append(lead, ...names.flatMap((n, i) => [i ? ", " : "", link(files[n], n.slice(8))]));
+  return li;
 }
