@@ -42,7 +42,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.lab = lab
     errors.install(app)
-    app.add_middleware(errors.BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(
+        errors.BodyLimit,
+        limit=settings.max_body_bytes,
+        paths=dict.fromkeys(reports.BIG_BODIES, settings.max_report_bytes),
+    )
     app.include_router(session.router)
     app.include_router(runs.router)
     app.include_router(sweeps.router)

@@ -22,7 +22,7 @@ from typing import Any
 
 from grading import build
 from grading.bundle import Bundle, BundleError, Item, parse, read_zip, to_zip
-from grading.checks import Grade
+from grading.checks import Criterion, Grade
 from grading.grade import Override, apply_overrides, catalog, context, grade_items
 from grading.gradebook import feedback_html, gradebook_csv, levels_of, summary_data, to_json
 from grading.summary import SummaryError
@@ -47,6 +47,33 @@ CREATE TABLE IF NOT EXISTS grades (
     data TEXT NOT NULL, page TEXT NOT NULL
 );
 """
+
+
+def grade_from_json(data: dict[str, Any]) -> Grade:
+    """A stored grade (gradebook.to_json's layout) back as a Grade, for the gradebook CSV."""
+    return Grade(
+        source=data.get("source", ""),
+        student=data.get("student") or {},
+        exercise=data.get("exercise", ""),
+        criteria=[
+            Criterion(
+                id=c["id"],
+                name=c["name"],
+                score=c["score"],
+                summary=c.get("summary", ""),
+                evidence=c.get("evidence", []),
+                shortcomings=c.get("shortcomings", []),
+                override_from=c.get("override_from"),
+                override_reason=c.get("override_reason", ""),
+            )
+            for c in data.get("criteria") or []
+        ],
+        review=data.get("review", []),
+        verify=data.get("verify", []),
+        error=data.get("error"),
+        submitted=data.get("submitted", ""),
+        notes=data.get("notes", []),
+    )
 
 
 class ReportRefused(Exception):
@@ -240,7 +267,11 @@ class Reports:
     def grade(
         self, exercise: str | None = None, verify_sample: int = 0, only: str | None = None
     ) -> tuple[list[Grade], str, dict[str, Any]]:
-        """Grade the latest version of each report; store each grade and feedback page."""
+        """Grade the latest version of each report; store each grade and feedback page.
+
+        A batch (only=None) writes gradebook.csv; regrading one report (after an override)
+        rewrites that batch's gradebook with the report's new row.
+        """
         cat = catalog()
         reports = [
             r
@@ -284,15 +315,42 @@ class Reports:
                         r["id"],
                         version,
                         time.time(),
-                        json.dumps({"report": r["id"], **to_json(g)}),
+                        json.dumps(
+                            {"report": r["id"], "verify_sample": verify_sample, **to_json(g)}
+                        ),
                         feedback_html(g, levels),
                     ),
                 )
             grades.append(g)
         csv_text = gradebook_csv(grades)
         if only is None:
-            (self.root / "gradebook.csv").write_text(csv_text, encoding="utf-8")
+            self._write_gradebook(csv_text, [r["id"] for r in reports])
+        else:
+            self._rewrite_gradebook(only)
         return grades, csv_text, summary_data(grades)
+
+    def _write_gradebook(self, csv_text: str, ids: list[str]) -> None:
+        (self.root / "gradebook.ids.json").write_text(json.dumps(ids), encoding="utf-8")
+        (self.root / "gradebook.csv").write_text(csv_text, encoding="utf-8")
+
+    def _rewrite_gradebook(self, report_id: str) -> None:
+        """The last batch's gradebook again, from the stored grades, when it holds report_id."""
+        try:
+            ids = json.loads((self.root / "gradebook.ids.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return
+        if report_id not in ids:
+            return
+        stored = {r["id"]: r["grade"] for r in self.list() if r["grade"] is not None}
+        grades = [grade_from_json(stored[i]) for i in ids if i in stored]
+        grades.sort(key=lambda g: (g.error is not None, g.student.get("name", ""), g.exercise))
+        (self.root / "gradebook.csv").write_text(gradebook_csv(grades), encoding="utf-8")
+
+    def last_verify_sample(self, report_id: str) -> int:
+        """How many runs the report's stored grade re-ran (0 when not graded or not verified)."""
+        graded = self.list(only=report_id)
+        grade = graded[0]["grade"] if graded else None
+        return int(grade.get("verify_sample", 0)) if grade else 0
 
     def feedback(self, report_id: str) -> str | None:
         with self._db() as db:

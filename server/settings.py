@@ -41,6 +41,12 @@ class Settings(BaseSettings):
     per_student_cap: int = Field(default=4, ge=1, description="queued plus running runs")
     cancel_grace_seconds: float = Field(default=5, ge=0)
     max_body_bytes: int = Field(default=256 * 1024, ge=1024)
+    max_report_bytes: int = Field(
+        default=32 * 1024 * 1024,
+        ge=1024,
+        description="body of a report submission or export (POST /api/reports, "
+        "/api/reports/bundle): a 20 MiB bundle as a zip, or its figures in base64 JSON",
+    )
     progress_interval_seconds: float = Field(default=0.25, gt=0)
 
     instructor_token: str | None = None

@@ -1,7 +1,12 @@
 // The report builder (students) and the class grading view (instructor). No build step.
 const $ = (sel) => document.querySelector(sel);
 const EXERCISE = new URLSearchParams(location.search).get("exercise") || "single-grain-study";
-let token = sessionStorage.getItem("sedlab_instructor") || "";
+const TOKEN_KEY = "sedlab_instructor";
+const MIN_WORDS = 20; // the grader's shortest text it counts as an explanation
+let token = sessionStorage.getItem(TOKEN_KEY) || "";
+let me = null;
+let runs = [];
+let criteria = [];
 const series = [];
 
 function api(path, options = {}) {
@@ -10,12 +15,83 @@ function api(path, options = {}) {
   return fetch(path, { credentials: "same-origin", ...options, headers });
 }
 
+function postJSON(path, body) {
+  return api(path, { method: "POST", headers: { "Content-Type": "application/json" },
+    body: JSON.stringify(body) });
+}
+
+// The service's reason for a refusal, in words (its JSON "detail" and field errors).
+async function reason(r) {
+  let text = `${r.status} ${r.statusText}`;
+  try {
+    const data = await r.json();
+    if (data.detail) text = typeof data.detail === "string" ? data.detail : JSON.stringify(data.detail);
+    if (Array.isArray(data.errors) && data.errors.length) {
+      text += ": " + data.errors.map((e) => `${e.field}: ${e.message}`).join("; ");
+    }
+  } catch { /* not JSON: the status line says it */ }
+  return text;
+}
+
 function el(tag, attrs = {}, ...children) {
   const node = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
-  for (const c of children) node.append(c);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === true) node.setAttribute(k, "");
+    else if (v !== false && v !== null && v !== undefined) node.setAttribute(k, v);
+  }
+  for (const c of children) if (c !== null && c !== undefined) node.append(c);
   return node;
 }
+
+function say(where, text) { $(where).textContent = text; }
+
+// Busy buttons cannot be pressed twice; the status line says what is going on.
+async function busy(button, work) {
+  button.disabled = true;
+  try { return await work(); } finally { button.disabled = false; }
+}
+
+function download(blob, name) {
+  const url = URL.createObjectURL(blob);
+  const a = el("a", { href: url, download: name, hidden: true });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 60_000);
+}
+
+function fileName(r, fallback) {
+  const m = /filename="?([^";]+)"?/.exec(r.headers.get("Content-Disposition") || "");
+  return m ? m[1] : fallback;
+}
+
+// ---- scenes: what differs between runs -------------------------------------------------------
+
+const NOT_MODEL = ["output.", "parallel."]; // how a run is stored or split, not the model
+
+function flatten(obj, prefix = "", out = {}) {
+  for (const [k, v] of Object.entries(obj || {})) {
+    const key = prefix + k;
+    if (v && typeof v === "object" && !Array.isArray(v)) flatten(v, `${key}.`, out);
+    else out[key] = JSON.stringify(v);
+  }
+  return out;
+}
+
+function differing(list) {
+  const flat = list.map((r) => flatten(r.scene));
+  const keys = new Set(flat.flatMap((f) => Object.keys(f)));
+  return [...keys].filter((k) => !NOT_MODEL.some((p) => k.startsWith(p)))
+    .filter((k) => new Set(flat.map((f) => f[k])).size > 1).sort();
+}
+
+function valueOf(run, key) {
+  let v = run.scene;
+  for (const part of key.split(".")) v = v?.[part];
+  return v === undefined ? "default" : JSON.stringify(v);
+}
+
+// ---- the overlay figure ----------------------------------------------------------------------
 
 const SVG = "http://www.w3.org/2000/svg";
 function svgEl(tag, attrs = {}, text = "") {
@@ -25,195 +101,427 @@ function svgEl(tag, attrs = {}, text = "") {
   return node;
 }
 
+const tick = (v) => (v === 0 ? "0" : String(Number(v.toPrecision(2))));
+
 // One overlay figure: grain paths z against x, titled, axes labelled with units, a legend.
 function overlay(fig, lines) {
-  const W = 560, H = 340, L = 70, R = 20, T = 36, B = 50;
+  const W = 600, H = 360, L = 84, R = 20, T = 36, B = 52;
   const xs = lines.flatMap((l) => l.x), ys = lines.flatMap((l) => l.y);
   const [x0, x1] = [Math.min(0, ...xs), Math.max(...xs, 1e-9)];
   const [y0, y1] = [0, Math.max(...ys, 1e-9)];
   const px = (x) => L + ((x - x0) / (x1 - x0)) * (W - L - R);
   const py = (y) => H - B - ((y - y0) / (y1 - y0)) * (H - T - B);
-  const svg = svgEl("svg", { viewBox: `0 0 ${W} ${H}`, width: W, height: H, role: "img" });
+  const svg = svgEl("svg", { viewBox: `0 0 ${W} ${H}`, width: W, height: H, role: "img",
+    "aria-label": `${fig.title}: ${fig.y.label} (${fig.y.unit}) against ${fig.x.label} (${fig.x.unit})` });
   svg.append(svgEl("title", {}, fig.title));
-  svg.append(svgEl("text", { x: W / 2, y: 20, "text-anchor": "middle", class: "title" }, fig.title));
-  svg.append(svgEl("text", { x: (L + W - R) / 2, y: H - 10, "text-anchor": "middle", class: "xlabel" },
+  svg.append(svgEl("text", { x: W / 2, y: 22, "text-anchor": "middle", class: "title",
+    "font-weight": "bold" }, fig.title));
+  svg.append(svgEl("text", { x: (L + W - R) / 2, y: H - 12, "text-anchor": "middle", class: "xlabel" },
     `${fig.x.label} (${fig.x.unit})`));
-  svg.append(svgEl("text", { x: 16, y: (T + H - B) / 2, transform: `rotate(-90 16 ${(T + H - B) / 2})`,
+  const mid = (T + H - B) / 2;
+  svg.append(svgEl("text", { x: 18, y: mid, transform: `rotate(-90 18 ${mid})`,
     "text-anchor": "middle", class: "ylabel" }, `${fig.y.label} (${fig.y.unit})`));
   svg.append(svgEl("rect", { x: L, y: T, width: W - L - R, height: H - T - B, fill: "none", stroke: "#888" }));
   for (const [v, pos] of [[x0, "start"], [x1, "end"]]) {
-    svg.append(svgEl("text", { x: px(v), y: H - B + 16, "text-anchor": pos, class: "tick" }, v.toPrecision(2)));
+    svg.append(svgEl("text", { x: px(v), y: H - B + 16, "text-anchor": pos, class: "tick" }, tick(v)));
   }
-  svg.append(svgEl("text", { x: L - 6, y: py(y1) + 4, "text-anchor": "end", class: "tick" }, y1.toPrecision(2)));
+  for (const v of [y0, y1]) {
+    svg.append(svgEl("text", { x: L - 6, y: py(v) + 4, "text-anchor": "end", class: "tick" }, tick(v)));
+  }
   const colors = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"];
   lines.forEach((l, i) => {
     const d = l.x.map((x, k) => `${k ? "L" : "M"}${px(x).toFixed(1)},${py(l.y[k]).toFixed(1)}`).join("");
     svg.append(svgEl("path", { d, fill: "none", stroke: colors[i % colors.length], "stroke-width": 1.5 }));
-    svg.append(svgEl("text", { x: W - R - 6, y: T + 16 + 14 * i, "text-anchor": "end",
+    svg.append(svgEl("text", { x: W - R - 6, y: T + 16 + 15 * i, "text-anchor": "end",
       fill: colors[i % colors.length], class: "legend" }, l.label));
   });
   return svg;
 }
 
+// ---- who is asking ---------------------------------------------------------------------------
+
 async function whoami() {
-  const r = await api("/api/session");
+  say("#who-error", "");
+  let r;
+  try {
+    r = await api("/api/session");
+  } catch (e) {
+    say("#who-line", "");
+    say("#who-error", `The lab does not answer (${e.message}); reload the page when it is back.`);
+    return null;
+  }
+  if (r.status === 401 && token) {
+    forgetToken();
+    const who = await whoami();
+    say("#who-error", "That instructor token was not accepted; check it and try again.");
+    $("#teacher-box").open = true;
+    $("#teacher-token").focus();
+    return who;
+  }
   if (r.status === 401) {
-    $("#who-line").textContent = "You have no session yet.";
+    say("#who-line", "You have no session yet: give your name to start one.");
     $("#login").hidden = false;
     return null;
   }
-  const me = await r.json();
-  $("#who-line").textContent = me.instructor ? "Signed in as the instructor." : `Signed in as ${me.name}.`;
+  if (!r.ok) {
+    say("#who-error", `Could not check your session: ${await reason(r)}`);
+    return null;
+  }
+  const who = await r.json();
+  say("#who-line", who.instructor ? "Signed in as the instructor." : `Signed in as ${who.name}.`);
   $("#login").hidden = true;
-  return me;
+  $("#teacher-box").hidden = who.instructor;
+  $("#sign-out").hidden = !who.instructor;
+  return who;
 }
+
+function forgetToken() {
+  token = "";
+  sessionStorage.removeItem(TOKEN_KEY);
+}
+
+// ---- the builder -----------------------------------------------------------------------------
 
 async function loadRuns() {
-  const runs = (await (await api("/api/runs")).json()).filter((r) => r.status === "succeeded");
+  const r = await api("/api/runs");
+  if (!r.ok) { say("#series-error", `Your runs could not be listed: ${await reason(r)}`); return; }
+  runs = (await r.json()).filter((x) => x.status === "succeeded");
+  const keys = differing(runs);
   const body = $("#runs tbody");
   body.replaceChildren();
-  for (const r of runs) {
-    const box = el("input", { type: "checkbox", value: r.id, "aria-label": `pick run ${r.id.slice(0, 8)}` });
-    body.append(el("tr", {}, el("td", {}, box), el("td", {}, r.id.slice(0, 8)), el("td", {}, r.label || "")));
+  if (!runs.length) {
+    body.append(el("tr", {}, el("td", { colspan: 4 },
+      "No finished runs yet: make them on the exercises page, then press \"Reload my runs\".")));
   }
-  return runs;
+  for (const run of runs) {
+    const name = run.label || run.id.slice(0, 8);
+    const box = el("input", { type: "checkbox", value: run.id, id: `pick-${run.id}`,
+      "aria-label": `Pick run ${name} (${run.id.slice(0, 8)})` });
+    const diff = keys.length ? keys.map((k) => `${k} = ${valueOf(run, k)}`).join(", ") : "-";
+    body.append(el("tr", {}, el("td", {}, box), el("td", {}, el("label", { for: box.id }, name)),
+      el("td", {}, diff), el("td", {}, el("code", {}, run.id.slice(0, 8)))));
+  }
 }
 
-async function addSeries(runs) {
-  const picked = [...document.querySelectorAll("#runs input:checked")].map((b) => b.value);
-  if (picked.length === 0) return;
-  const title = $("#series-title").value.trim() || `series ${series.length + 1}`;
-  const id = `s${series.length + 1}`;
-  const lines = [];
-  for (const runId of picked) {
-    const t = await (await api(`/api/runs/${runId}/trajectory?max_frames=150&max_grains=1`)).json();
-    const x = t.position.map((p) => p[0][0] - t.position[0][0][0]);
-    const y = t.position.map((p) => p[0][2]);
-    const label = runs.find((r) => r.id === runId)?.label || runId.slice(0, 8);
-    lines.push({ run: runId, label, x, y });
+function describe(picked) {
+  const keys = differing(picked);
+  if (keys.length === 1) return { keys, note: "" };
+  if (keys.length === 0) return { keys, note: "These runs have the same parameters: the series varies nothing." };
+  return { keys, note: `This series changes ${keys.join(" and ")} at once; the rubric asks for one parameter at a time.` };
+}
+
+async function addSeries() {
+  say("#series-error", "");
+  const ids = [...document.querySelectorAll("#runs input:checked")].map((b) => b.value);
+  if (ids.length < 2) {
+    say("#series-error", "Tick at least two runs to compare (three or more make a better series).");
+    ($("#runs input[type=checkbox]") || $("#reload-runs")).focus();
+    return;
   }
+  const picked = ids.map((id) => runs.find((r) => r.id === id));
+  const { keys, note } = describe(picked);
+  const title = $("#series-title").value.trim() || (keys.length === 1 ? keys[0] : `series ${series.length + 1}`);
+  const n = series.length ? Math.max(...series.map((s) => s.n)) + 1 : 1;
+  const lines = [];
+  for (const run of picked) {
+    const r = await api(`/api/runs/${run.id}/trajectory?max_frames=150&max_grains=1`);
+    if (!r.ok) { say("#series-error", `The path of run ${run.label || run.id} could not be read: ${await reason(r)}`); return; }
+    const t = await r.json();
+    lines.push({ run: run.id, label: run.label || run.id.slice(0, 8),
+      x: t.position.map((p) => p[0][0] - t.position[0][0][0]), y: t.position.map((p) => p[0][2]) });
+  }
+  const values = lines.map((l) => l.label).join(", ");
   const fig = {
-    id: `f${series.length + 1}`, kind: "lab", series: id, title: `Grain paths: ${title}`,
+    id: `f${n}`, kind: "lab", series: `s${n}`, title: `Grain paths as the ${title} varies`,
     x: { label: "streamwise distance from the start x", unit: "m", quantity: "x" },
-    y: { label: "height of the grain's centre above the bed z", unit: "m", quantity: "z" },
+    y: { label: "height of the grain's centre z", unit: "m", quantity: "z" },
     lines: lines.map(({ run, label }) => ({ run, label })),
-    caption: `Paths of the grain as the ${title} varies (${lines.map((l) => l.label).join(", ")}); ` +
-      "all other parameters are held fixed.",
+    caption: keys.length === 1
+      ? `Paths of the grain as the ${title} (${keys[0]}) varies: ${values}; all other parameters are held fixed.`
+      : `Paths of the grain for ${values}.`,
   };
-  series.push({ id, title, runs: picked.map((r) => ({ id: r, label: runs.find((x) => x.id === r)?.label || "" })), fig });
-  const caption = el("textarea", { rows: 2, cols: 70, "aria-label": `caption of ${fig.title}` });
+  const entry = { n, id: `s${n}`, title, varied: keys.length === 1 ? keys[0] : undefined,
+    runs: picked.map((r) => ({ id: r.id, label: r.label || "" })), fig };
+  series.push(entry);
+
+  const captionId = `caption-${n}`;
+  const caption = el("textarea", { id: captionId, rows: 2 });
   caption.value = fig.caption;
   caption.addEventListener("input", () => { fig.caption = caption.value; });
-  $("#series").append(el("figure", {}, overlay(fig, lines), el("figcaption", {}, caption)));
+  const remove = el("button", { type: "button", class: "secondary small" }, `Remove series ${n}`);
+  const figure = el("figure", { "aria-labelledby": `series-head-${n}` },
+    el("h3", { id: `series-head-${n}` }, `Series ${n}: ${title} (${picked.length} runs)`),
+    note ? el("p", { class: "warn" }, note) : null,
+    overlay(fig, lines),
+    el("figcaption", { class: "field" }, el("label", { for: captionId }, `Caption of figure ${n}`),
+      el("p", { class: "hint" }, "Say which parameter varies and which stay fixed."), caption),
+    remove);
+  remove.addEventListener("click", () => {
+    series.splice(series.indexOf(entry), 1);
+    figure.remove();
+    say("#result", `Series ${n} removed.`);
+    $("#series-title").focus();
+  });
+  $("#series").append(figure);
   document.querySelectorAll("#runs input:checked").forEach((b) => { b.checked = false; });
   $("#series-title").value = "";
+  caption.focus();
 }
 
 async function loadTexts() {
-  const rubric = await (await api("/api/rubric")).json();
-  for (const c of rubric.criteria || []) {
-    const area = el("textarea", { rows: 5, cols: 80, "data-criterion": c.id });
-    $("#texts").append(el("label", {}, `${c.criterion}: ${c.excellent}`, el("br"), area));
+  const r = await api("/api/rubric");
+  if (!r.ok) { say("#result-error", `The rubric could not be read: ${await reason(r)}`); return; }
+  criteria = (await r.json()).criteria || [];
+  const box = $("#texts");
+  box.replaceChildren();
+  for (const c of criteria) {
+    const id = `text-${c.id}`;
+    const count = el("span", { id: `${id}-count` });
+    const area = el("textarea", { id, rows: 6, "data-criterion": c.id,
+      "aria-describedby": `${id}-hint ${id}-count` });
+    const counted = () => {
+      const n = area.value.trim().split(/\s+/).filter(Boolean).length;
+      count.textContent = `${n} word${n === 1 ? "" : "s"}${n < MIN_WORDS ? ` (write at least ${MIN_WORDS})` : ""}`;
+    };
+    area.addEventListener("input", counted);
+    counted();
+    box.append(el("div", { class: "field" }, el("label", { for: id }, c.criterion),
+      el("p", { class: "hint", id: `${id}-hint` }, `An excellent answer: ${c.excellent}`),
+      area, el("p", { class: "hint" }, count)));
   }
 }
 
-function draft(me) {
+// What is missing before a hand-in, with the field to go to; null when nothing is.
+function missing() {
+  if (!series.length) return ["Add at least one series of runs first (step 1).", $("#series-title")];
+  for (const a of document.querySelectorAll("#texts textarea")) {
+    if (!a.value.trim()) {
+      const c = criteria.find((x) => x.id === a.dataset.criterion);
+      return [`Write the text for ${c ? c.criterion : a.dataset.criterion} (step 2).`, a];
+    }
+  }
+  return null;
+}
+
+function draft() {
   const text = {};
   document.querySelectorAll("#texts textarea").forEach((a) => { text[a.dataset.criterion] = a.value; });
   return {
     student: { name: me.name, id: $("#student-id").value.trim() || me.name, login: me.name },
     exercise: EXERCISE, text,
-    series: series.map((s) => ({ id: s.id, title: s.title, runs: s.runs })),
+    series: series.map((s) => ({ id: s.id, title: s.title, ...(s.varied ? { varied: s.varied } : {}), runs: s.runs })),
     figures: series.map((s) => s.fig),
   };
 }
 
-async function send(path, me) {
-  return api(path, { method: "POST", headers: { "Content-Type": "application/json" },
-    body: JSON.stringify(draft(me)) });
+async function handIn(button, path, done) {
+  say("#result", "");
+  say("#result-error", "");
+  const gap = missing();
+  if (gap) { say("#result-error", gap[0]); gap[1].focus(); return; }
+  await busy(button, async () => {
+    say("#result", path.endsWith("bundle") ? "Making the bundle..." : "Submitting...");
+    let r;
+    try {
+      r = await postJSON(path, draft());
+    } catch (e) {
+      say("#result", "");
+      say("#result-error", `The lab did not answer (${e.message}); nothing was handed in.`);
+      return;
+    }
+    if (!r.ok) {
+      say("#result", "");
+      say("#result-error", `${path.endsWith("bundle") ? "Not exported" : "Not submitted"}: ${await reason(r)}`);
+      return;
+    }
+    await done(r);
+  });
+}
+
+async function submitted(r) {
+  const data = await r.json();
+  const warn = data.warnings.length ? ` Note: ${data.warnings.join(" ")}` : "";
+  say("#result", `Submitted: version ${data.version} of your report (earlier versions are kept).${warn}`);
+  await listMine();
+}
+
+async function exported(r) {
+  const name = fileName(r, `report-${EXERCISE}.zip`);
+  download(await r.blob(), name);
+  const warnings = Number(r.headers.get("X-Sedlab-Warnings") || 0);
+  say("#result", `Bundle exported as ${name} (not submitted).` +
+    (warnings ? ` ${warnings} run(s) are not yours in the lab; submit to see which.` : ""));
 }
 
 async function listMine() {
-  const mine = await (await api("/api/reports")).json();
-  $("#mine").replaceChildren(...mine.map((r) => el("li", {},
-    `${r.exercise}: ${r.versions.length} version(s) `,
-    el("a", { href: `/api/reports/${r.id}/feedback` }, r.grade ? "feedback" : "not graded yet"))));
+  const r = await api("/api/reports");
+  if (!r.ok) { say("#result-error", `Your reports could not be listed: ${await reason(r)}`); return; }
+  const mine = await r.json();
+  if (!mine.length) { $("#mine").replaceChildren(el("li", {}, "None yet.")); return; }
+  $("#mine").replaceChildren(...mine.map((rep) => {
+    const versions = rep.versions.map((v) => el("a", { href: `/api/reports/${rep.id}/versions/${v.version}` },
+      `v${v.version} (${new Date(v.created * 1000).toLocaleString()})`));
+    const links = versions.flatMap((a, i) => (i ? [", ", a] : [a]));
+    const graded = rep.grade
+      ? el("a", { href: `/api/reports/${rep.id}/feedback` }, `feedback on v${rep.grade.version}`)
+      : "not graded yet";
+    return el("li", {}, `${rep.exercise}: ${rep.versions.length} version(s): `, ...links, "; ", graded);
+  }));
 }
 
-async function gradeAll() {
-  $("#grade-status").textContent = "Grading...";
-  const r = await api("/api/reports/grade", { method: "POST", headers: { "Content-Type": "application/json" },
-    body: JSON.stringify({ verify: $("#verify").checked }) });
-  const data = await r.json();
-  if (!r.ok) { $("#grade-status").textContent = data.detail; return; }
-  $("#grade-status").textContent = `${data.summary.graded} of ${data.summary.submissions} graded.`;
-  const reports = await (await api("/api/reports")).json();
+// ---- grading (instructor) --------------------------------------------------------------------
+
+async function gradeAll(button) {
+  say("#grade-error", "");
+  await busy(button, async () => {
+    const verify = $("#verify").checked;
+    say("#grade-status", verify ? "Grading, re-running a sample of runs (this takes a while)..." : "Grading...");
+    const r = await postJSON("/api/reports/grade", { exercise: EXERCISE, verify });
+    if (!r.ok) { say("#grade-status", ""); say("#grade-error", `Not graded: ${await reason(r)}`); return; }
+    const data = await r.json();
+    const s = data.summary;
+    say("#grade-status", `${s.graded} of ${s.submissions} report(s) graded.`);
+    await showGrades();
+  });
+}
+
+function scoreCell(g) {
+  if (g.error) return el("td", {}, el("span", { class: "error" }, `Not graded: ${g.error}`));
+  const items = g.criteria.map((c) => el("li", {}, `${c.id}: ${c.score}/5`,
+    c.override_from !== null && c.override_from !== undefined
+      ? el("span", { class: "warn" }, ` (overridden; the grader gave ${c.override_from}: ${c.override_reason})`)
+      : null));
+  return el("td", {}, el("ul", {}, ...items), el("strong", {}, `Total ${g.total}`),
+    g.review.length ? el("p", { class: "warn" }, `Needs a human look: ${g.review.join("; ")}`) : null);
+}
+
+function evidenceCell(g) {
+  return el("td", {}, ...g.criteria.map((c) => el("details", {},
+    el("summary", {}, `${c.id}: ${c.summary}`),
+    el("ul", {}, ...c.evidence.map((e) => el("li", {}, e))))),
+    ...(g.verify || []).map((v) => el("p", { class: "hint" }, `Re-run: ${v}`)));
+}
+
+function overrideForm(rep) {
+  const g = rep.grade;
+  const name = g.student.name || rep.owner;
+  const id = (k) => `override-${rep.id}-${k}`;
+  const crit = el("select", { id: id("criterion"), name: "criterion", required: true },
+    ...g.criteria.map((c) => el("option", { value: c.id },
+      c.name.startsWith(`${c.id}.`) ? c.name : `${c.id}: ${c.name}`)));
+  const form = el("form", { "aria-label": `Override a score of ${name}` },
+    el("fieldset", { class: "override" },
+      el("legend", { class: "visually-hidden" }, `Override a score of ${name}`),
+      el("label", { for: id("criterion") }, "Criterion", crit),
+      el("label", { for: id("score") }, "New score (1 to 5)",
+        el("input", { id: id("score"), name: "score", type: "number", min: 1, max: 5, step: 1, required: true })),
+      el("label", { for: id("reason") }, "Reason (shown to the student)",
+        el("input", { id: id("reason"), name: "reason", required: true, minlength: 3, maxlength: 2000 })),
+      el("button", {}, "Override")));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    say("#grade-error", "");
+    const f = new FormData(form);
+    await busy(form.querySelector("button"), async () => {
+      const o = await postJSON(`/api/reports/${rep.id}/override`,
+        { criterion: f.get("criterion"), score: Number(f.get("score")), reason: f.get("reason") });
+      if (!o.ok) { say("#grade-error", `Override not kept: ${await reason(o)}`); return; }
+      say("#grade-status", `Override kept: ${f.get("criterion")} of ${name} is now ${f.get("score")}.`);
+      await showGrades();
+    });
+  });
+  return form;
+}
+
+async function showGrades() {
+  const r = await api("/api/reports");
+  if (!r.ok) { say("#grade-error", `The reports could not be listed: ${await reason(r)}`); return; }
+  const reports = (await r.json()).filter((rep) => rep.exercise === EXERCISE);
   const body = $("#grades tbody");
   body.replaceChildren();
-  for (const rep of reports) {
+  const graded = reports.filter((rep) => rep.grade);
+  if (!graded.length) {
+    body.append(el("tr", {}, el("td", { colspan: 4 }, reports.length
+      ? `${reports.length} report(s) submitted, none graded yet: press "Grade all submitted reports".`
+      : "No reports submitted yet.")));
+  }
+  for (const rep of graded) {
     const g = rep.grade;
-    if (!g) continue;
-    const scores = g.error ? g.error : g.criteria.map((c) => `${c.id} ${c.score}/5`).join(", ") + ` (total ${g.total})`;
-    const evidence = el("details", {}, el("summary", {}, "evidence"),
-      ...g.criteria.map((c) => el("div", {}, el("strong", {}, `${c.name}: ${c.summary}`),
-        el("ul", {}, ...c.evidence.map((e) => el("li", {}, e))))));
-    const form = el("form", {}, el("input", { name: "criterion", size: 2, placeholder: "A", required: "" }),
-      el("input", { name: "score", type: "number", min: 1, max: 5, required: "" }),
-      el("input", { name: "reason", placeholder: "reason", required: "", minlength: 3 }), el("button", {}, "Override"));
-    form.addEventListener("submit", async (ev) => {
-      ev.preventDefault();
-      const f = new FormData(form);
-      const o = await api(`/api/reports/${rep.id}/override`, { method: "POST",
-        headers: { "Content-Type": "application/json" },
-        body: JSON.stringify({ criterion: f.get("criterion"), score: Number(f.get("score")), reason: f.get("reason") }) });
-      $("#grade-status").textContent = o.ok ? "Override kept." : (await o.json()).detail;
-      if (o.ok) gradeAll();
-    });
-    body.append(el("tr", {}, el("td", {}, g.student.name), el("td", {}, scores), el("td", {}, evidence), el("td", {}, form)));
+    const who = el("td", {}, g.student.name || rep.owner, el("br"),
+      el("span", { class: "hint" }, `id ${g.student.id || "-"}, v${g.version} of ${rep.versions.length}`));
+    const feedback = el("button", { type: "button", class: "secondary small" }, "Feedback page");
+    feedback.addEventListener("click", () => openFeedback(rep.id));
+    who.append(el("br"), feedback);
+    body.append(el("tr", {}, who, scoreCell(g), evidenceCell(g),
+      el("td", {}, g.error ? "" : overrideForm(rep))));
   }
 }
 
-async function start() {
+async function openFeedback(id) {
+  const r = await api(`/api/reports/${id}/feedback`);
+  if (!r.ok) { say("#grade-error", `No feedback page: ${await reason(r)}`); return; }
+  const url = URL.createObjectURL(new Blob([await r.text()], { type: "text/html" }));
+  window.open(url, "_blank", "noopener");
+  setTimeout(() => URL.revokeObjectURL(url), 60_000);
+}
+
+// The gradebook link needs the token, which a plain link would not send.
+async function getGradebook(button) {
+  say("#grade-error", "");
+  await busy(button, async () => {
+    const r = await api("/api/reports/gradebook.csv");
+    if (!r.ok) { say("#grade-error", `No gradebook: ${await reason(r)}`); return; }
+    download(await r.blob(), "gradebook.csv");
+    say("#grade-status", "Gradebook downloaded (gradebook.csv).");
+  });
+}
+
+// ---- the page --------------------------------------------------------------------------------
+
+async function show() {
+  me = await whoami();
+  $("#builder").hidden = !me || me.instructor;
+  $("#grading").hidden = !me || !me.instructor;
+  if (!me) return;
+  if (me.instructor) { await showGrades(); return; }
+  await loadRuns();
+  if (!criteria.length) await loadTexts();
+  await listMine();
+}
+
+function wire() {
   $("#login").addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    await api("/api/session", { method: "POST", headers: { "Content-Type": "application/json" },
-      body: JSON.stringify({ name: new FormData(ev.target).get("name") }) });
-    start();
+    const button = ev.target.querySelector("button");
+    await busy(button, async () => {
+      const r = await postJSON("/api/session", { name: new FormData(ev.target).get("name").trim() });
+      if (!r.ok) { say("#who-error", `No session: ${await reason(r)}`); return; }
+      await show();
+    });
   });
-  $("#teacher").addEventListener("submit", (ev) => {
+  $("#teacher").addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    token = new FormData(ev.target).get("token");
-    sessionStorage.setItem("sedlab_instructor", token);
-    start();
+    token = new FormData(ev.target).get("token").trim();
+    sessionStorage.setItem(TOKEN_KEY, token);
+    ev.target.reset();
+    await show();
   });
-  const me = await whoami();
-  if (!me) return;
-  if (me.instructor) {
-    $("#grading").hidden = false;
-    $("#builder").hidden = true;
-    $("#grade").onclick = gradeAll;
-    return;
-  }
-  $("#builder").hidden = false;
-  const runs = await loadRuns();
-  if (!$("#texts").children.length) await loadTexts();
-  $("#add-series").onclick = () => addSeries(runs);
-  $("#export").onclick = async () => {
-    const r = await send("/api/reports/bundle", me);
-    if (!r.ok) { $("#result").textContent = (await r.json()).detail; return; }
-    const url = URL.createObjectURL(await r.blob());
-    el("a", { href: url, download: `report-${EXERCISE}.zip` }).click();
-    $("#result").textContent = "Bundle exported.";
-  };
-  $("#submit").onclick = async () => {
-    const r = await send("/api/reports", me);
-    const data = await r.json();
-    $("#result").textContent = r.ok
-      ? `Submitted: version ${data.version}.${data.warnings.length ? " " + data.warnings.join(" ") : ""}`
-      : data.detail;
-    listMine();
-  };
-  listMine();
+  $("#sign-out").addEventListener("click", async () => {
+    forgetToken();
+    $("#teacher-box").hidden = false;
+    await show();
+  });
+  $("#runs").addEventListener("change", () => say("#series-error", ""));
+  $("#reload-runs").addEventListener("click", () => busy($("#reload-runs"), loadRuns));
+  $("#add-series").addEventListener("click", () => busy($("#add-series"), addSeries));
+  $("#series-title").addEventListener("keydown", (ev) => {
+    if (ev.key === "Enter") { ev.preventDefault(); $("#add-series").click(); }
+  });
+  $("#submit").addEventListener("click", () => handIn($("#submit"), "/api/reports", submitted));
+  $("#export").addEventListener("click", () => handIn($("#export"), "/api/reports/bundle", exported));
+  $("#grade").addEventListener("click", () => gradeAll($("#grade")));
+  $("#gradebook").addEventListener("click", () => getGradebook($("#gradebook")));
 }
 
-start();
+wire();
+show();

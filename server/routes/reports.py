@@ -10,6 +10,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, Field
 
 from grading.bundle import Bundle, to_zip
+from grading.grade import catalog, context
 from grading.gradebook import to_json
 from server.auth import Caller, Instructor
 from server.lab import Lab, get_lab
@@ -18,6 +19,8 @@ from server.reports import ReportRefused, Reports, bundle_from_json, bundle_from
 router = APIRouter(prefix="/api", tags=["reports"])
 LabDep = Annotated[Lab, Depends(get_lab)]
 ReportId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="report id")]
+# the bodies that carry a whole bundle get settings.max_report_bytes, not max_body_bytes
+BIG_BODIES = ("/api/reports", "/api/reports/bundle")
 
 
 def get_reports(request: Request, lab: LabDep) -> Reports:
@@ -119,6 +122,14 @@ def list_reports(who: Caller, reports: ReportsDep) -> list[dict[str, Any]]:
     return reports.list(owner=None if who.instructor else who.name)
 
 
+def rubric_ids(exercise: str) -> list[str]:
+    """The criterion ids of an exercise's rubric; none for an exercise without one."""
+    try:
+        return [c["id"] for c in context(catalog(), exercise).criteria]
+    except LookupError:
+        return []
+
+
 def _owned(reports: Reports, who: Caller, report_id: str) -> dict[str, Any]:
     r = reports.get(report_id)
     if r is None or not who.may_see(r["owner"]):
@@ -171,10 +182,22 @@ def override(
     report_id: ReportId, body: OverrideRequest, who: Instructor, reports: ReportsDep
 ) -> dict[str, Any]:
     """Set a criterion's score with a reason; kept, shown on the feedback page and exported."""
-    _owned(reports, who, report_id)
+    report = _owned(reports, who, report_id)
     graded = reports.list(only=report_id)[0]["grade"]
-    if graded is not None and body.criterion not in {c["id"] for c in graded["criteria"]}:
-        raise HTTPException(422, f"no criterion {body.criterion!r} in this report's rubric")
+    known = (
+        [c["id"] for c in graded["criteria"]]
+        if graded is not None and graded["criteria"]
+        else rubric_ids(report["exercise"])
+    )
+    if body.criterion not in known:
+        raise HTTPException(
+            422,
+            f"no criterion {body.criterion!r} in this report's rubric; "
+            f"it has {', '.join(known) or 'none'}",
+        )
     reports.add_override(report_id, body.criterion, body.score, body.reason.strip(), who.name)
-    grades, _, _ = reports.grade(only=report_id)
+    # regraded as it was last graded, so that its re-run checks are not dropped
+    grades, _, _ = reports.grade(
+        only=report_id, verify_sample=reports.last_verify_sample(report_id)
+    )
     return {"report": report_id, "grade": to_json(grades[0]) if grades else None}

@@ -1,0 +1,236 @@
+"""The report builder and the instructor's grading in a real browser against the real service.
+
+A student makes three short runs of exercise 2 that vary the grain diameter alone, groups them
+into a series on /report.html (one labelled overlay figure), writes the text for both criteria,
+submits twice (both versions kept) and exports the bundle, which the grader reads. Then the
+instructor grades the class on the same page, reads the scores and evidence, overrides a score
+with a reason and finds the override in the gradebook CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from playwright.sync_api import APIRequestContext, Page, expect
+
+from grading.bundle import read_zip
+from grading.grade import catalog, grade_items
+from tests.web.conftest import Service
+
+EXERCISE = "single-grain-study"
+DIAMETERS = [2.5e-4, 5e-4, 1e-3]  # fine, medium and coarse sand: inside the exercise's range
+RUN_SECONDS = 30
+TEXT_A = (
+    "I varied the grain diameter over fine, medium and coarse sand (0.25, 0.5 and 1 mm), "
+    "within the Wentworth classes of sand, and kept the density of quartz."
+)
+TEXT_B = (
+    "As the grain diameter grows the hops get lower and shorter: the heavier grain feels "
+    "relatively less drag. The density, start and flow were held fixed."
+)
+
+
+def instructor_token(service: Service) -> str:
+    """The token the service prints at its start (from its settings)."""
+    found = re.search(r"instructor token (\S+)", service.log.read_text())
+    assert found, service.log.read_text()
+    return found.group(1)
+
+
+def make_runs(api: APIRequestContext, service: Service) -> list[str]:
+    """Three 0.05 s runs of exercise 2's scene, differing in the grain diameter only."""
+    ids = []
+    for d in DIAMETERS:
+        made = api.post(
+            f"{service.url}/api/exercises/{EXERCISE}/scene",
+            data={"changes": {"particles.diameter": d}},
+        )
+        assert made.ok, made.text()
+        scene = made.json()["scene"]
+        scene.setdefault("time", {})["duration"] = 0.05
+        r = api.post(
+            f"{service.url}/api/runs", data={"scene": scene, "label": f"d = {d * 1000:g} mm"}
+        )
+        assert r.status == 202, r.text()
+        ids.append(r.json()["id"])
+    deadline = time.monotonic() + RUN_SECONDS
+    for run_id in ids:
+        while (status := api.get(f"{service.url}/api/runs/{run_id}").json()["status"]) in (
+            "queued",
+            "running",
+        ):
+            assert time.monotonic() < deadline, f"run {run_id} still {status}"
+            time.sleep(0.1)
+        assert status == "succeeded", status
+    return ids
+
+
+def test_report_from_runs_to_gradebook(
+    new_page: Callable[..., Page],
+    service: Service,
+    shot: Callable[[Page, str], Path],
+    tmp_path: Path,
+) -> None:
+    # a student signs in on the report page with the keyboard
+    page = new_page()
+    page.goto(f"{service.url}/report.html")
+    expect(page.locator("#who-line")).to_have_text(re.compile("no session yet"))
+    page.get_by_label("Your name").fill("dana")
+    page.get_by_label("Your name").press("Enter")
+    expect(page.locator("#who-line")).to_have_text("Signed in as dana.")
+    expect(page.locator("#runs tbody")).to_contain_text("No finished runs yet")
+    shot(page, "report-01-signed-in")
+
+    ids = make_runs(page.request, service)
+    page.get_by_role("button", name="Reload my runs").click()
+    expect(page.locator("#runs tbody tr")).to_have_count(3)
+    # the page says what differs between the runs, so that a series can be picked
+    expect(page.locator("#runs tbody")).to_contain_text("particles.diameter = 0.00025")
+    page.get_by_role("button", name="Add series from the ticked runs").click()
+    expect(page.locator("#series-error")).to_have_text(re.compile("Tick at least two runs"))
+    for d, run_id in zip(DIAMETERS, ids, strict=True):
+        box = page.get_by_label(f"Pick run d = {d * 1000:g} mm ({run_id[:8]})")
+        box.focus()
+        box.press("Space")  # ticked from the keyboard
+        expect(box).to_be_checked()
+    expect(page.locator("#series-error")).to_be_empty()  # the hint goes once runs are ticked
+    shot(page, "report-02-runs-ticked")
+    title = page.get_by_label("Series title")
+    title.fill("grain diameter")
+    title.press("Enter")  # adds the series as the button does
+
+    figure = page.locator("#series figure")
+    expect(figure).to_have_count(1)
+    svg = figure.locator("svg")
+    expect(svg.locator("title")).to_have_text("Grain paths as the grain diameter varies")
+    expect(svg.locator(".title")).to_have_text("Grain paths as the grain diameter varies")
+    expect(svg.locator(".xlabel")).to_have_text("streamwise distance from the start x (m)")
+    expect(svg.locator(".ylabel")).to_have_text("height of the grain's centre z (m)")
+    expect(svg.locator("path")).to_have_count(3)
+    expect(svg.locator(".legend")).to_have_text(["d = 0.25 mm", "d = 0.5 mm", "d = 1 mm"])
+    expect(figure.locator(".warn")).to_have_count(0)  # one parameter varies: no warning
+    caption = page.get_by_label("Caption of figure 1")
+    expect(caption).to_be_focused()
+    expect(caption).to_have_value(re.compile(r"particles\.diameter.*held fixed"))
+    shot(page, "report-03-series")
+
+    # nothing is handed in without the text; the page says what is missing and goes there
+    submit = page.get_by_role("button", name="Submit to the lab")
+    submit.click()
+    expect(page.locator("#result-error")).to_have_text(
+        "Write the text for A. Choice of parameter values (step 2)."
+    )
+    text_a = page.get_by_label("A. Choice of parameter values")
+    expect(text_a).to_be_focused()
+    text_a.fill(TEXT_A)
+    page.get_by_label("B. Model behaviour as one parameter varies").fill(TEXT_B)
+    expect(page.locator("#text-B-count")).to_have_text(f"{len(TEXT_B.split())} words")
+    page.get_by_label("Student id").fill("2001")
+    submit.click()
+    expect(page.locator("#result")).to_have_text(re.compile("Submitted: version 1 "))
+    expect(page.locator("#result-error")).to_be_empty()
+    submit.click()
+    expect(page.locator("#result")).to_have_text(re.compile("Submitted: version 2 "))
+    expect(page.locator("#mine li")).to_contain_text("2 version(s)")
+    expect(page.locator("#mine li")).to_contain_text("not graded yet")
+    shot(page, "report-04-submitted")
+    mine: list[dict[str, Any]] = page.request.get(f"{service.url}/api/reports").json()
+    assert [(r["exercise"], [v["version"] for v in r["versions"]]) for r in mine] == [
+        (EXERCISE, [1, 2])
+    ]
+    report_id = mine[0]["id"]
+
+    # the exported zip is a bundle the grader reads, with the lab's numbers and lines in it
+    with page.expect_download() as info:
+        page.get_by_role("button", name="Export the bundle (zip)").click()
+    assert info.value.suggested_filename == f"report-{EXERCISE}.zip"
+    path = tmp_path / "bundle.zip"
+    info.value.save_as(path)
+    expect(page.locator("#result")).to_have_text(re.compile("Bundle exported"))
+    (item,) = list(read_zip(path, "exported"))
+    assert item.bundle is not None, item.error
+    report = item.bundle.report
+    assert report["student"] == {"name": "dana", "id": "2001", "login": "dana"}
+    assert report["text"] == {"A": TEXT_A, "B": TEXT_B}
+    (series,) = report["series"]
+    assert series["varied"] == "particles.diameter" and len(series["runs"]) == 3
+    assert [r["scene"]["particles"]["diameter"] for r in series["runs"]] == DIAMETERS
+    (fig,) = report["figures"]
+    assert fig["x"]["unit"] == fig["y"]["unit"] == "m" and "held fixed" in fig["caption"]
+    assert all(len(line["x"]) == len(line["y"]) > 2 for line in fig["lines"])
+    (g,) = grade_items([item], catalog())
+    assert g.error is None and [c.id for c in g.criteria] == ["A", "B"]
+    b_evidence = " ".join(g.criteria[1].evidence)
+    assert "lacks" not in b_evidence, b_evidence  # the page's figure is titled and labelled
+
+    # the instructor: a wrong token is said so; the right one opens the grading part
+    teacher = new_page()
+    teacher.goto(f"{service.url}/report.html")
+    teacher.get_by_text("I am the instructor").click()
+    teacher.get_by_label("Instructor token").fill("not-the-token")
+    teacher.get_by_label("Instructor token").press("Enter")
+    expect(teacher.locator("#who-error")).to_have_text(
+        "That instructor token was not accepted; check it and try again."
+    )
+    teacher.get_by_label("Instructor token").fill(instructor_token(service))
+    teacher.get_by_role("button", name="Sign in as the instructor").click()
+    expect(teacher.locator("#who-line")).to_have_text("Signed in as the instructor.")
+    expect(teacher.locator("#grades tbody")).to_contain_text("none graded yet")
+    teacher.get_by_role("button", name="Grade all submitted reports").click()
+    expect(teacher.locator("#grade-status")).to_have_text(
+        re.compile(r"\d+ of \d+ report\(s\) graded")
+    )
+    row = teacher.locator("#grades tbody tr", has_text="dana")
+    expect(row).to_contain_text("id 2001, v2 of 2")
+    scores = {c.id: c.score for c in g.criteria}
+    for cid, score in scores.items():
+        expect(row).to_contain_text(f"{cid}: {score}/5")
+    expect(row).to_contain_text(f"Total {sum(scores.values())}")
+    details = row.locator("details")
+    expect(details).to_have_count(2)
+    details.nth(1).locator("summary").click()
+    expect(details.nth(1).locator("li").first).to_be_visible()
+    shot(teacher, "report-05-graded")
+
+    # an override with a reason, from the keyboard; kept and shown with the grader's score
+    new_b = 5 if scores["B"] != 5 else 4
+    row.get_by_label("Criterion").select_option("B")
+    row.get_by_label("New score (1 to 5)").fill(str(new_b))
+    reason = row.get_by_label("Reason (shown to the student)")
+    reason.fill("series discussed in class")
+    reason.press("Enter")
+    expect(teacher.locator("#grade-status")).to_have_text(
+        f"Override kept: B of dana is now {new_b}."
+    )
+    expect(row).to_contain_text(
+        f"B: {new_b}/5 (overridden; the grader gave {scores['B']}: "
+        "series discussed in class (instructor))"
+    )
+    shot(teacher, "report-06-overridden")
+
+    with teacher.expect_download() as book:
+        teacher.get_by_role("button", name="Download the gradebook (CSV)").click()
+    book_path = tmp_path / "gradebook.csv"
+    book.value.save_as(book_path)
+    got = teacher.request.get(
+        f"{service.url}/api/reports/gradebook.csv",
+        headers={"Authorization": f"Bearer {instructor_token(service)}"},
+    )
+    assert got.ok, got.text()
+    assert got.body() == book_path.read_bytes()
+    rows = {r["ID"]: r for r in csv.DictReader(io.StringIO(got.text()))}
+    assert rows["2001"]["B score"] == str(new_b)
+    assert rows["2001"]["Override"] == (
+        f"B: {scores['B']} -> {new_b} (series discussed in class (instructor))"
+    )
+    # the student sees the feedback page now
+    page.reload()
+    expect(page.locator("#mine li")).to_contain_text("feedback on v2")
+    feedback = page.request.get(f"{service.url}/api/reports/{report_id}/feedback")
+    assert feedback.ok and "series discussed in class" in feedback.text()
