@@ -14,7 +14,7 @@ setup:
 build: engine
 
 engine:
-	$(MAKE) -C engine
+	$(MAKE) -C engine build/sedsim tests
 
 run: setup build
 	$(PY) -m server

@@ -13,6 +13,12 @@ build/sedsim: $(OBJ)
 	$(CC) $(CFLAGS) -o $@.tmp $(OBJ) $(LDLIBS)
 	mv -f $@.tmp $@
 
+# unit checks of single kernels (run by tests/engine/test_kernels.py)
+build/test_fastmath: tests/test_fastmath.c build/obj/fastmath.o src/fastmath.h
+	$(CC) $(CFLAGS) -o $@ tests/test_fastmath.c build/obj/fastmath.o -lm
+
+tests: build/test_fastmath
+
 build/obj/%.o: src/%.c $(wildcard src/*.h) | build/obj
 	$(CC) $(CFLAGS) -c -o $@ $<
 
@@ -22,4 +28,4 @@ build/obj:
 clean:
 	rm -rf build
 
-.PHONY: clean
+.PHONY: clean tests

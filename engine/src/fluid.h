@@ -5,6 +5,7 @@
 
 #include <math.h>
 
+#include "fastmath.h"
 #include "scene.h"
 
 #define VON_KARMAN 0.41
@@ -14,6 +15,7 @@ typedef struct Fluid {
     double speed;       /* U, m/s (uniform, linear, power) */
     double ustar_kappa; /* u_star / kappa, m/s (log) */
     double z0;          /* roughness length k_s/30, m (log) */
+    double log_z0;      /* ln z0 */
     double depth;       /* H, m */
     double exponent;    /* p (power) */
     int rows;           /* table: samples of u(z), z increasing */
@@ -47,7 +49,7 @@ static inline double fluid_u(const Fluid *f, double z)
     switch (f->profile) {
     case PROFILE_UNIFORM: return f->speed;
     case PROFILE_LINEAR: return z > 0 ? f->speed * z / f->depth : 0.0;
-    case PROFILE_LOG: return z > f->z0 ? f->ustar_kappa * log(z / f->z0) : 0.0;
+    case PROFILE_LOG: return z > f->z0 ? f->ustar_kappa * (fast_log(&natural_log, z) - f->log_z0) : 0.0;
     case PROFILE_POWER: return z > 0 ? f->speed * pow(z / f->depth, f->exponent) : 0.0;
     case PROFILE_TABLE: return fluid_table_u(f, z);
     default: return 0.0;

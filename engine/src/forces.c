@@ -2,6 +2,7 @@
 
 void physics_init(Physics *ph, const Scene *s)
 {
+    fastmath_init();
     fluid_init(&ph->fluid, s);
     ph->drag = s->drag;
     ph->drag_coefficient = s->drag_coefficient;
@@ -44,6 +45,7 @@ void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi)
 
 double drag_factor(const Scene *s, double d, double rel_speed)
 {
+    fastmath_init();
     return drag_rate(s->drag, s->drag_coefficient, 3.0 * M_PI * s->viscosity * d,
                      0.5 * s->fluid_density * M_PI / 4.0 * d * d,
                      s->fluid_density * d / s->viscosity, rel_speed);

@@ -13,6 +13,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "fastmath.h"
 #include "fluid.h"
 #include "grains.h"
 #include "scene.h"
@@ -66,7 +67,8 @@ static inline double drag_rate(int law, double cd, double stokes_rate, double qu
     case DRAG_CONSTANT: return quad_rate * cd * speed;
     case DRAG_SCHILLER_NAUMANN: {
         double re = re_per_speed * speed;
-        return re < 1000.0 ? stokes_rate * (1.0 + 0.15 * pow(re, 0.687)) : quad_rate * 0.44 * speed;
+        return re < 1000.0 ? stokes_rate * (1.0 + 0.15 * fast_power(&re_power_0687, re))
+                           : quad_rate * 0.44 * speed;
     }
     default: return 0.0;
     }
