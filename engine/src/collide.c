@@ -289,8 +289,8 @@ void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, d
         contacts += n;
     }
     for (size_t i = lo; i < hi; i++) g->vx[i] += c->dvx[i], g->vy[i] += c->dvy[i], g->vz[i] += c->dvz[i];
-    c->contacts = contacts;
-    c->max_overlap = max_overlap;
+    c->contacts_total += contacts;
+    if (max_overlap > c->max_overlap_seen) c->max_overlap_seen = max_overlap;
 }
 
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)

@@ -36,9 +36,10 @@ typedef struct Collider {
     size_t *list_start, *list;
     double *x_built, *y_built, *z_built;
     long rebuilds;
-    /* what the last step found */
-    long contacts;
-    double max_overlap;        /* m */
+    /* what the collisions found so far: touching (grain, partner) pairs summed over steps (each
+     * pair is seen from both grains), and the deepest overlap, m */
+    long contacts_total;
+    double max_overlap_seen;
 } Collider;
 
 void collider_init(Collider *c, const Scene *s, double largest_diameter);

@@ -310,11 +310,15 @@ static int run_steps(Run *r)
 
 static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wall, int code)
 {
-    double mine[5] = {timer_seconds[T_ADVANCE] + timer_seconds[T_COLLIDE], timer_seconds[T_WAIT],
-                      timer_seconds[T_TRANSFER], timer_seconds[T_OUTPUT], wall};
+    enum { PER_RANK = 8 };
+    const Collider *col = &r->collider;
+    double mine[PER_RANK] = {timer_seconds[T_ADVANCE] + timer_seconds[T_COLLIDE],
+                             timer_seconds[T_WAIT], timer_seconds[T_TRANSFER],
+                             timer_seconds[T_OUTPUT], wall, (double)col->contacts_total,
+                             (double)col->rebuilds, col->max_overlap_seen};
     int size = par_size();
     double *all = par_rank() == 0 ? malloc(sizeof mine * (size_t)size) : NULL;
-    par_gather_doubles(mine, 5, all);
+    par_gather_doubles(mine, PER_RANK, all);
     if (par_rank() != 0) return NULL;
 
     static const char *const status[] = {"done", "internal-error", "bad-input", "blowup", "output-error"};
@@ -337,9 +341,16 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
     cJSON_AddNumberToObject(c, "force_evaluations", (double)r->stepper.counters.force_evaluations);
     cJSON_AddNumberToObject(c, "fluid_evaluations", (double)r->stepper.counters.fluid_evaluations);
     cJSON_AddNumberToObject(c, "lift_evaluations", (double)r->stepper.counters.lift_evaluations);
+    /* each grain counts its own contacts, so every touching pair is counted twice */
+    double contacts = 0.0, overlap = 0.0;
+    for (int k = 0; k < size; k++)
+        contacts += all[PER_RANK * k + 5], overlap = fmax(overlap, all[PER_RANK * k + 7]);
+    cJSON_AddNumberToObject(c, "contacts", 0.5 * contacts);
+    cJSON_AddNumberToObject(c, "neighbour_list_builds", all[6]);
+    cJSON_AddNumberToObject(c, "deepest_overlap_m", overlap);
     cJSON *per = cJSON_AddArrayToObject(t, "per_rank");
     for (int k = 0; k < size; k++) {
-        const double *v = all + 5 * k;
+        const double *v = all + PER_RANK * k;
         cJSON *e = cJSON_CreateObject();
         cJSON_AddNumberToObject(e, "rank", k);
         cJSON_AddNumberToObject(e, "compute_seconds", v[0]);

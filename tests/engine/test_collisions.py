@@ -120,6 +120,9 @@ def test_fifty_elastic_grains_in_a_closed_box(sedsim):
     # many collisions happened, yet no pair stayed overlapped by more than 2 v_max dt
     speeds = np.linalg.norm(v[0], axis=1)
     assert np.abs(v[-1] - v[0]).max() > 0.01
+    counters = r.timing()["counters"]
+    assert counters["contacts"] > 50 and counters["neighbour_list_builds"] >= 1
+    assert counters["deepest_overlap_m"] < 2 * speeds.max() * 3 * 1e-5
     pos = fr["position"] % 0.01
     tolerance = 2 * speeds.max() * 3 * 1e-5
     for frame in pos[1:]:
