@@ -78,27 +78,28 @@ static inline double drag_rate(int law, double cd, double stokes_rate, double qu
 static inline Accel forces_eval(const Physics *ph, const Grains *g, size_t i, double z, double vx,
                                 double vy, double vz)
 {
-    Accel a = {0.0, 0.0, 0.0, 0.0, g->body_az[i]};
+    const size_t c = i & g->constants_mask; /* grain i's constants (all in slot 0 if alike) */
+    Accel a = {0.0, 0.0, 0.0, 0.0, g->body_az[c]};
     if (ph->need_fluid) a.ufx = fluid_u(&ph->fluid, z);
     if (ph->drag != DRAG_NONE) {
         double ux = a.ufx - vx;
         double speed = sqrt(ux * ux + vy * vy + vz * vz);
-        a.rate = drag_rate(ph->drag, ph->drag_coefficient, g->stokes_rate[i], g->quad_rate[i],
-                           g->re_per_speed[i], speed);
+        a.rate = drag_rate(ph->drag, ph->drag_coefficient, g->stokes_rate[c], g->quad_rate[c],
+                           g->re_per_speed[c], speed);
     }
     if (ph->need_lift || ph->magnus) {
         /* the flow at the grain's top and bottom: shear lift, and the fluid's own rotation
          * (1/2 du/dz about y) that the Magnus force takes the spin relative to */
-        double r = g->radius[i];
+        double r = g->radius[c];
         double u_top = ph->need_fluid ? fluid_u(&ph->fluid, z + r) : 0.0;
         double u_bot = ph->need_fluid ? fluid_u(&ph->fluid, z - r) : 0.0;
         if (ph->need_lift) {
             double du_top = u_top - vx, du_bot = u_bot - vx;
-            a.az += g->lift_factor[i] * (du_top * du_top - du_bot * du_bot);
+            a.az += g->lift_factor[c] * (du_top * du_top - du_bot * du_bot);
         }
         if (ph->magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
-            double decay = ph->spin_decay ? exp(-g->spin_rate[i] * ph->time) : 1.0;
-            double k = g->magnus_factor[i];
+            double decay = ph->spin_decay ? exp(-g->spin_rate[c] * ph->time) : 1.0;
+            double k = g->magnus_factor[c];
             double wx = ph->spin[0] * decay, wz = ph->spin[2] * decay;
             double wy = ph->spin[1] * decay - 0.25 * (u_top - u_bot) / r;
             double rx = vx - a.ufx, ry = vy, rz = vz;

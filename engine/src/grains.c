@@ -41,6 +41,7 @@ void grains_alloc(Grains *g, size_t n)
     memset(g, 0, sizeof *g);
     grains_reserve(g, n ? n : 1);
     g->n = g->n_own = n;
+    g->constants_mask = SIZE_MAX;
 }
 
 void grains_copy(Grains *g, size_t to, size_t from)

@@ -13,6 +13,10 @@ typedef struct Grains {
     size_t n;                 /* grains held: this rank's own, then its halo copies */
     size_t n_own;             /* the first n_own are advanced here (domain mode); else n */
     size_t capacity;
+    /* i & constants_mask is where grain i's force constants live: SIZE_MAX (every grain its
+     * own) in general, 0 when all grains share one diameter and density, so that the force
+     * loop reads one cached slot instead of a stream per constant */
+    size_t constants_mask;
     int64_t *id;
     double *x, *y, *z;        /* m, centre position */
     double *vx, *vy, *vz;     /* m/s */

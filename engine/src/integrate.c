@@ -166,14 +166,15 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
         double x[3] = {g->x[i], g->y[i], g->z[i]};
         double v[3] = {g->vx[i], g->vy[i], g->vz[i]};
         const double z_start = x[2], vz_start = v[2];
+        const double radius = g->radius[i & g->constants_mask];
         step_grain(st, g, i, x, v);
         if (st->bed_kind != BED_NONE) /* the rough bed's grains rest on a flat floor */
-            bed_flat_contact(z_start, vz_start, x, v, st->dt, g->radius[i], st->bed_restitution,
+            bed_flat_contact(z_start, vz_start, x, v, st->dt, radius, st->bed_restitution,
                              st->bed_tangential_restitution);
         if (st->bed_kind == BED_ROUGH)
-            bed_rough_contact(x, v, g->radius[i], st->bed_grain_diameter, st->bed_spacing_x,
+            bed_rough_contact(x, v, radius, st->bed_grain_diameter, st->bed_spacing_x,
                               st->bed_spacing_y, st->bed_restitution);
-        top_wall_contact(x, v, g->radius[i], st->top, st->bed_restitution);
+        top_wall_contact(x, v, radius, st->top, st->bed_restitution);
         if (st->wrap_x) wrap(&x[0], &g->image_x[i], st->length_x);
         wrap(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];

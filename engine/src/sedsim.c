@@ -376,6 +376,10 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
     grains_alloc(g, (size_t)s->count);
     if (scene_place_grains(s, g, d) != 0) return d->count;
     forces_grain_constants(s, g, 0, g->n);
+    bool alike = true;
+    for (size_t i = 1; i < g->n && alike; i++)
+        alike = g->diameter[i] == g->diameter[0] && g->density[i] == g->density[0];
+    if (alike) g->constants_mask = 0;
     stepper_init(&r->stepper, s);
     double largest = 0.0, lightest = INFINITY;
     r->min_diameter = INFINITY;
