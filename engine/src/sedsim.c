@@ -332,7 +332,7 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
     cJSON_AddNumberToObject(t, "dt", s->dt);
     cJSON_AddNumberToObject(t, "frames", (double)r->frames);
     cJSON_AddNumberToObject(t, "wall_seconds", wall);
-    double particle_steps = (double)r->grains.n * (double)r->steps;
+    double particle_steps = (double)s->count * (double)r->steps; /* all ranks together */
     cJSON_AddNumberToObject(t, "particle_steps_per_second", wall > 0 ? particle_steps / wall : 0);
     cJSON_AddNumberToObject(t, "ns_per_particle_step",
                             particle_steps > 0 ? 1e9 * wall / particle_steps : 0);

@@ -67,6 +67,11 @@ def test_same_result_in_every_mode_and_rank_count(tmp_path, serial, mode, ranks)
     assert np.all(np.abs(state - serial) <= 1e-12 * scale), np.abs(state - serial).max(axis=0)
     timing = __import__("json").loads((tmp_path / "run" / "timing.json").read_text())
     assert timing["ranks"] == ranks and len(timing["per_rank"]) == ranks
+    particle_steps = timing["particles"] * timing["steps"]
+    assert timing["particles"] == 300
+    assert timing["particle_steps_per_second"] == pytest.approx(
+        particle_steps / timing["wall_seconds"], rel=1e-9
+    )
     for rank in timing["per_rank"]:
         assert rank["compute_seconds"] > 0
         assert rank["communication_seconds"] == pytest.approx(
