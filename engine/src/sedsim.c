@@ -310,12 +310,13 @@ static int run_steps(Run *r)
 
 static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wall, int code)
 {
-    enum { PER_RANK = 8 };
+    enum { PER_RANK = 10 };
     const Collider *col = &r->collider;
     double mine[PER_RANK] = {timer_seconds[T_ADVANCE] + timer_seconds[T_COLLIDE],
                              timer_seconds[T_WAIT], timer_seconds[T_TRANSFER],
                              timer_seconds[T_OUTPUT], wall, (double)col->contacts_total,
-                             (double)col->rebuilds, col->max_overlap_seen};
+                             (double)col->rebuilds, col->max_overlap_seen,
+                             timer_seconds[T_ADVANCE], timer_seconds[T_COLLIDE]};
     int size = par_size();
     double *all = par_rank() == 0 ? malloc(sizeof mine * (size_t)size) : NULL;
     par_gather_doubles(mine, PER_RANK, all);
@@ -354,6 +355,8 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
         cJSON *e = cJSON_CreateObject();
         cJSON_AddNumberToObject(e, "rank", k);
         cJSON_AddNumberToObject(e, "compute_seconds", v[0]);
+        cJSON_AddNumberToObject(e, "advance_seconds", v[8]);
+        cJSON_AddNumberToObject(e, "collision_seconds", v[9]);
         cJSON_AddNumberToObject(e, "communication_seconds", v[1] + v[2]);
         cJSON_AddNumberToObject(e, "waiting_seconds", v[1]);
         cJSON_AddNumberToObject(e, "transfer_seconds", v[2]);
