@@ -77,7 +77,7 @@ LAMMPS_DRAGS = {
 CAVEATS = """## Caveats
 
 - The machine has 2 cores shared with other work (builds, tests); LAMMPS reported 30-100 % CPU use
-  in its own runs, so single points can be off by a factor 2. At N = 1e6 only 10 steps are timed,
+  in its own runs, so single points can be off by a factor 2. At N = 1e6 only 50 steps are timed,
   and sedsim's first step builds the neighbour list (later ones reuse it until grains have moved
   half a skin), so short runs at large N carry that build.
 - On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
@@ -132,7 +132,7 @@ def box(n: int) -> tuple[float, float, float]:
 def steps_for(n: int, quick: bool) -> int:
     """Steps so that each point costs about the same particle-steps (1-20 s of wall time)."""
     budget = 2e5 if quick else 1e7
-    return int(min(2000, max(10, round(budget / n))))
+    return int(min(2000, max(50, round(budget / n))))
 
 
 def repeats_for(n: int, quick: bool) -> int:
