@@ -101,3 +101,17 @@ NO_FORCES = (
     "bed.kind=none",
     "domain.top=open",
 )
+
+
+def initial_vertical_acceleration(sedsim, *args: str, dt: float = 1e-7) -> tuple[float, Result]:
+    """One explicit Euler step of dt: the vertical velocity it gives, over dt, is the grain's
+    vertical acceleration in its initial state (m/s^2)."""
+    r = sedsim(
+        *args,
+        "time.integrator=euler",
+        f"time.dt={dt}",
+        f"time.duration={dt}",
+        "output.interval=0",
+    )
+    assert r.returncode == 0, r.stderr
+    return float(r.frames()["velocity"][1, 0, 2] / dt), r

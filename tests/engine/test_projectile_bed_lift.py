@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from .conftest import RHO_F, G
+from .conftest import RHO_F, G, initial_vertical_acceleration
 
 NO_FLUID = (
     "forces.drag=none",
@@ -80,8 +80,8 @@ def test_bounces_on_the_flat_bed(sedsim):
 
 def test_shear_lift_on_a_grain_at_rest(sedsim):
     d, z, surface_speed, depth, cl = 1e-3, 0.01, 0.5, 0.1, 0.2
-    dt = 1e-7
-    r = sedsim(
+    accel, r = initial_vertical_acceleration(
+        sedsim,
         "forces.gravity=0",
         "forces.drag=none",
         "forces.lift=true",
@@ -93,14 +93,7 @@ def test_shear_lift_on_a_grain_at_rest(sedsim):
         f"particles.diameter={d}",
         f"initial.position=[0,0,{z}]",
         "initial.velocity=[0,0,0]",
-        "time.integrator=euler",
-        f"time.dt={dt}",
-        f"time.duration={dt}",
-        "output.interval=0",
     )
-    assert r.returncode == 0, r.stderr
-    fr = r.frames()
-    accel = fr["velocity"][1, 0, 2] / dt
     u_top = surface_speed * (z + d / 2) / depth
     u_bot = surface_speed * (z - d / 2) / depth
     lift = 0.5 * cl * RHO_F * math.pi / 4 * d**2 * (u_top**2 - u_bot**2)

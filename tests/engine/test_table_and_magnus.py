@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .conftest import NO_FORCES, RHO_F, run_sedsim
+from .conftest import NO_FORCES, RHO_F, initial_vertical_acceleration, run_sedsim
 
 # a spinning grain moving in +x, nothing else acting on it
 SPINNING = (*NO_FORCES, "forces.magnus=true", "initial.position=[0,0,0.05]")
@@ -47,19 +47,14 @@ def test_bad_tables_are_refused(sedsim, tmp_path):
 
 
 def test_magnus_force_on_a_spinning_grain(sedsim):
-    d, spin, speed, dt = 1e-3, 300.0, 1.0, 1e-7
-    r = sedsim(
+    d, spin, speed = 1e-3, 300.0, 1.0
+    accel, r = initial_vertical_acceleration(
+        sedsim,
         *SPINNING,
         f"initial.spin=[0,{-spin},0]",
         f"particles.diameter={d}",
         f"initial.velocity=[{speed},0,0]",
-        "time.integrator=euler",
-        f"time.dt={dt}",
-        f"time.duration={dt}",
-        "output.interval=0",
     )
-    assert r.returncode == 0, r.stderr
-    accel = r.frames()["velocity"][1, 0, 2] / dt
     mass = 2650 * math.pi / 6 * d**3
     # backspin on a grain moving in +x lifts it: (pi/8) rho_f d^3 |omega| |v| / m
     assert math.isclose(accel, math.pi / 8 * RHO_F * d**3 * spin * speed / mass, rel_tol=1e-9)
@@ -105,8 +100,9 @@ def test_a_relative_table_path_is_read_beside_the_scene_file(tmp_path):
 def test_magnus_force_takes_the_spin_relative_to_the_flows_rotation(sedsim):
     # a grain without spin, held still in a linear shear du/dz = s, sees omega_f = s/2 about y:
     # F = (pi/8) rho_f d^3 (0, -s/2, 0) x (-u, 0, 0) = -(pi/8) rho_f d^3 (s/2) u along z
-    d, z, surface, depth, dt = 1e-3, 0.02, 0.5, 0.1, 1e-7
-    r = sedsim(
+    d, z, surface, depth = 1e-3, 0.02, 0.5, 0.1
+    accel, _ = initial_vertical_acceleration(
+        sedsim,
         *NO_FORCES,
         "forces.magnus=true",
         "fluid.profile=linear",
@@ -115,13 +111,7 @@ def test_magnus_force_takes_the_spin_relative_to_the_flows_rotation(sedsim):
         f"particles.diameter={d}",
         f"initial.position=[0,0,{z}]",
         "initial.velocity=[0,0,0]",
-        "time.integrator=euler",
-        f"time.dt={dt}",
-        f"time.duration={dt}",
-        "output.interval=0",
     )
-    assert r.returncode == 0, r.stderr
-    accel = r.frames()["velocity"][1, 0, 2] / dt
     shear, u = surface / depth, surface * z / depth
     mass = 2650 * math.pi / 6 * d**3
     assert math.isclose(accel, -math.pi / 8 * RHO_F * d**3 * (shear / 2) * u / mass, rel_tol=1e-9)
