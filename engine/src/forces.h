@@ -3,7 +3,8 @@
  * The acceleration of grain i with velocity v at height z is split as
  *     a = rate (u_f - v) + a_other
  * where rate (1/s) is the drag's relaxation rate (drag force / (m_eff |u_f - v|) times |u|),
- * u_f = (u(z), 0, 0) is the fluid velocity and a_other holds weight, buoyancy and shear lift.
+ * u_f = (u(z), 0, 0) is the fluid velocity and a_other holds weight, buoyancy, shear lift and
+ * the Magnus force.
  * This split lets the exponential integrator solve the drag relaxation exactly; the other
  * integrators just add the two parts. Only the forces a scene switches on are evaluated. */
 #ifndef SEDSIM_FORCES_H

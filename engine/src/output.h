@@ -5,7 +5,7 @@
  *                 as JSON) and "physics" (what was switched on). Each frame is flushed as it is
  *                 written, so a killed run keeps what it wrote.
  *   csv/trajectory.K.csv  one file per frame when output.csv is on (ParaView reads the series)
- *   timing.json   written by main.c at the end */
+ *   timing.json   written by sedsim.c at the end */
 #ifndef SEDSIM_OUTPUT_H
 #define SEDSIM_OUTPUT_H
 
