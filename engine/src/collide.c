@@ -52,12 +52,6 @@ double soft_contact_time(const Collider *c, double smallest_mass)
     return M_PI / sqrt(c->stiffness / reduced * (1.0 - z * z));
 }
 
-/* Nearest periodic image of a separation; positions are kept in [0, L), so |dx| < L. The
- * test is symmetric: dx and -dx map to exactly opposite values. */
-static inline double min_image(double dx, double length)
-{
-    return dx > 0.5 * length ? dx - length : dx < -0.5 * length ? dx + length : dx;
-}
 
 /* Velocity change of grain a from its contact with grain b, or 0 when they do not touch.
  * The pair is always evaluated lower id first, so a and b get exactly opposite impulses. */
@@ -66,14 +60,14 @@ static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t
 {
     /* quick rejection from a's side (symmetric in a and b, so both sides agree) */
     double qx = g->x[b] - g->x[a], qy = g->y[b] - g->y[a], qz = g->z[b] - g->z[a];
-    if (c->periodic_x) qx = min_image(qx, c->length[0]);
-    qy = min_image(qy, c->length[1]);
+    if (c->periodic_x) qx = nearest_image(qx, c->length[0]);
+    qy = nearest_image(qy, c->length[1]);
     double qreach = g->radius[a] + g->radius[b];
     if (qx * qx + qy * qy + qz * qz >= qreach * qreach) return 0;
     size_t lo = g->id[a] < g->id[b] ? a : b, hi = lo == a ? b : a;
     double dx = g->x[hi] - g->x[lo], dy = g->y[hi] - g->y[lo], dz = g->z[hi] - g->z[lo];
-    if (c->periodic_x) dx = min_image(dx, c->length[0]);
-    dy = min_image(dy, c->length[1]);
+    if (c->periodic_x) dx = nearest_image(dx, c->length[0]);
+    dy = nearest_image(dy, c->length[1]);
     double reach = g->radius[lo] + g->radius[hi];
     double dist2 = dx * dx + dy * dy + dz * dz;
     if (dist2 >= reach * reach || dist2 == 0.0) return 0;
@@ -219,9 +213,9 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
                     for (long p = c->cell_start[cell]; p < c->cell_start[cell + 1]; p++) {
                         size_t j = c->sorted[p];
                         if (j == i) continue;
-                        double dx = g->x[j] - g->x[i], dy = min_image(g->y[j] - g->y[i], c->length[1]);
+                        double dx = g->x[j] - g->x[i], dy = nearest_image(g->y[j] - g->y[i], c->length[1]);
                         double dz = g->z[j] - g->z[i];
-                        if (c->periodic_x) dx = min_image(dx, c->length[0]);
+                        if (c->periodic_x) dx = nearest_image(dx, c->length[0]);
                         double range = g->radius[i] + g->radius[j] + c->skin;
                         if (dx * dx + dy * dy + dz * dz >= range * range) continue;
                         if (used == c->list_capacity) {
@@ -237,20 +231,6 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     c->list_lo = lo, c->list_hi = hi;
     c->list_valid = true;
     c->rebuilds++;
-}
-
-double collider_max_displacement(const Collider *c, const Grains *g)
-{
-    if (!c->list_valid || c->search != SEARCH_CELLS) return 0.0;
-    double worst = 0.0;
-    for (size_t i = c->list_lo; i < c->list_hi; i++) {
-        double dx = min_image(g->x[i] - c->x_built[i - c->list_lo], c->length[0]);
-        double dy = min_image(g->y[i] - c->y_built[i - c->list_lo], c->length[1]);
-        double dz = g->z[i] - c->z_built[i - c->list_lo];
-        double d2 = dx * dx + dy * dy + dz * dz;
-        if (d2 > worst) worst = d2;
-    }
-    return sqrt(worst);
 }
 
 void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)

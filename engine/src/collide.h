@@ -54,10 +54,6 @@ double soft_contact_time(const Collider *c, double smallest_mass);
  * is marked invalid or the range changes. */
 void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, double x_hi);
 
-/* How far a grain of the list has moved since the list was built, m. Once some grain (on any
- * rank) has moved half a skin, a pair may have come into contact unlisted: rebuild. */
-double collider_max_displacement(const Collider *c, const Grains *g);
-
 /* Stores the own grains in cell order, so that neighbours sit together in memory, and marks
  * the neighbour list invalid. Drops the halo copies (refresh them afterwards). */
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi);

@@ -51,4 +51,12 @@ static inline double grains_unwrapped(double x, int32_t image, double length)
     return x + (double)image * length;
 }
 
+/* Nearest periodic image of a separation dx along an axis of the given length, for |dx| below
+ * 1.5 lengths (positions are kept in the box, or at most a skin outside it). The test is
+ * symmetric: dx and -dx map to exactly opposite values. */
+static inline double nearest_image(double dx, double length)
+{
+    return dx > 0.5 * length ? dx - length : dx < -0.5 * length ? dx + length : dx;
+}
+
 #endif

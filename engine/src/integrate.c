@@ -35,6 +35,8 @@ void stepper_init(Stepper *st, const Scene *s)
     st->bed_spacing_x = s->domain_size[0] / fmax(1.0, nearbyint(s->domain_size[0] / st->bed_grain_diameter));
     st->bed_spacing_y = s->domain_size[1] / fmax(1.0, nearbyint(s->domain_size[1] / st->bed_grain_diameter));
     st->counters = (ForceCounters){0, 0, 0};
+    st->built_x = st->built_y = st->built_z = NULL;
+    st->built_lo = 0;
 }
 
 int integrator_stages(int integrator)
@@ -160,7 +162,7 @@ static inline void wrap(double *x, int32_t *image, double length)
 AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
     long first_bad = -1;
-    double fastest2 = 0.0;
+    double fastest2 = 0.0, farthest2 = 0.0;
     const double max_speed2 = st->max_speed * st->max_speed;
     for (size_t i = lo; i < hi; i++) {
         double x[3] = {g->x[i], g->y[i], g->z[i]};
@@ -184,6 +186,14 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
         if (first_bad < 0 && !(speed2 <= max_speed2 && isfinite(x[0] + x[1] + x[2])))
             first_bad = (long)i;
         if (speed2 > fastest2) fastest2 = speed2;
+        if (st->built_x) {
+            size_t k = i - st->built_lo;
+            double dx = nearest_image(x[0] - st->built_x[k], st->length_x);
+            double dy = nearest_image(x[1] - st->built_y[k], st->length_y);
+            double dz = x[2] - st->built_z[k];
+            double d2 = dx * dx + dy * dy + dz * dz;
+            if (d2 > farthest2) farthest2 = d2;
+        }
     }
     uint64_t evals = (uint64_t)(hi - lo) * (uint64_t)integrator_stages(st->integrator);
     st->counters.force_evaluations += evals;
@@ -191,5 +201,5 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
     if (st->physics.need_lift) st->counters.lift_evaluations += evals;
     if (st->physics.need_fluid && (st->physics.need_lift || st->physics.magnus))
         st->counters.fluid_evaluations += 2 * evals; /* at the grain's top and bottom */
-    return (AdvanceResult){first_bad, sqrt(fastest2)};
+    return (AdvanceResult){first_bad, sqrt(fastest2), sqrt(farthest2)};
 }

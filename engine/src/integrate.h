@@ -22,6 +22,10 @@ typedef struct Stepper {
     double top;              /* m: height of the lid, or INFINITY when open */
     double bed_grain_diameter, bed_spacing_x, bed_spacing_y; /* rough bed, m */
     double max_speed;        /* m/s */
+    /* where the grains lo.. stood when the neighbour list was built (NULL: no list), so that
+     * the advance also measures how far they have moved since */
+    const double *built_x, *built_y, *built_z;
+    size_t built_lo;
     ForceCounters counters;
 } Stepper;
 
@@ -34,6 +38,7 @@ typedef struct AdvanceResult {
     long first_bad;          /* first grain whose new state is not finite or faster than
                                 max_speed (a numerical blow-up), or -1 */
     double max_speed;        /* m/s, fastest grain after the step */
+    double max_displacement; /* m, farthest any grain is from where the list saw it */
 } AdvanceResult;
 
 /* Advances grains lo..hi-1 by one time step: integrator, bed and lid contacts, periodic wrap. */

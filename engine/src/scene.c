@@ -113,11 +113,6 @@ static size_t cell_hash(long ix, long iy, long iz, size_t mask)
     return (size_t)h & mask;
 }
 
-static double periodic_gap(double a, double b, double length)
-{
-    double dx = a - b;
-    return dx - length * nearbyint(dx / length);
-}
 
 static int overlaps(const PlacedGrid *pg, const Grains *g, const Scene *s, double x, double y,
                     double z, double r)
@@ -129,8 +124,8 @@ static int overlaps(const PlacedGrid *pg, const Grains *g, const Scene *s, doubl
             for (long c = -1; c <= 1; c++) {
                 long ix = ((cx + a) % nx + nx) % nx, iy = ((cy + b) % ny + ny) % ny;
                 for (long j = pg->head[cell_hash(ix, iy, cz + c, pg->mask)]; j >= 0; j = pg->next[j]) {
-                    double dx = periodic_gap(x, g->x[j], s->domain_size[0]);
-                    double dy = periodic_gap(y, g->y[j], s->domain_size[1]);
+                    double dx = nearest_image(x - g->x[j], s->domain_size[0]);
+                    double dy = nearest_image(y - g->y[j], s->domain_size[1]);
                     double dz = z - g->z[j], reach = r + g->radius[j];
                     if (dx * dx + dy * dy + dz * dz < reach * reach) return 1;
                 }

@@ -273,7 +273,12 @@ static int run_steps(Run *r)
         size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
         double t0 = wall_now();
         if (collide) {
+            const Collider *c = &r->collider;
             collide_grains(&r->collider, g, lo, hi, x_lo, x_hi);
+            bool listed = c->search == SEARCH_CELLS && c->list_valid;
+            r->stepper.built_x = listed ? c->x_built : NULL;
+            r->stepper.built_y = c->y_built, r->stepper.built_z = c->z_built;
+            r->stepper.built_lo = c->list_lo;
             timer_add(T_COLLIDE, t0);
             t0 = wall_now();
         }
@@ -285,7 +290,7 @@ static int run_steps(Run *r)
         /* checks, in one reduction: the fastest grain, the first blown-up id, and how far a
          * grain moved since the neighbour list was built */
         double check[3] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
-                           collide ? collider_max_displacement(&r->collider, g) : 0.0};
+                           res.max_displacement};
         if (par_size() > 1) {
             par_max_doubles(check, 3);
             timer_add(T_TRANSFER, now);
