@@ -90,6 +90,18 @@ static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t
     return 1;
 }
 
+/* The cell of grain i, clamped to the grid: a grain outside it (below the bed, or a skin out
+ * of its slab) joins the nearest edge cell, which keeps true neighbours in adjacent cells. */
+static inline void cell_of_grain(const Collider *c, const Grains *g, size_t i, double x_lo,
+                                 long at[3])
+{
+    const double pos[3] = {g->x[i] - x_lo, g->y[i], g->z[i]};
+    for (int k = 0; k < 3; k++) {
+        long n = (long)floor(pos[k] / c->cell_size[k]);
+        at[k] = n < 0 ? 0 : n >= c->ncell[k] ? c->ncell[k] - 1 : n;
+    }
+}
+
 static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
 {
     double span[3] = {x_hi - x_lo, c->length[1], c->length[2]};
@@ -124,13 +136,9 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
     if (!c->cell_start || !c->cell_of || !c->sorted) die(EXIT_INTERNAL, "out of memory for cells");
     memset(c->cell_start, 0, ((size_t)total + 1) * sizeof *c->cell_start);
     for (size_t i = 0; i < g->n; i++) {
-        long ix = (long)floor((g->x[i] - x_lo) / c->cell_size[0]);
-        long iy = (long)floor(g->y[i] / c->cell_size[1]);
-        long iz = (long)floor(g->z[i] / c->cell_size[2]);
-        ix = ix < 0 ? 0 : ix >= c->ncell[0] ? c->ncell[0] - 1 : ix;
-        iy = iy < 0 ? 0 : iy >= c->ncell[1] ? c->ncell[1] - 1 : iy;
-        iz = iz < 0 ? 0 : iz >= c->ncell[2] ? c->ncell[2] - 1 : iz;
-        long cell = (iz * c->ncell[1] + iy) * c->ncell[0] + ix;
+        long at[3];
+        cell_of_grain(c, g, i, x_lo, at);
+        long cell = (at[2] * c->ncell[1] + at[1]) * c->ncell[0] + at[0];
         c->cell_of[i] = cell;
         c->cell_start[cell + 1]++;
     }
@@ -197,12 +205,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
         c->x_built[i - lo] = g->x[i], c->y_built[i - lo] = g->y[i], c->z_built[i - lo] = g->z[i];
         long at[3], off[3][3];
         int count[3];
-        long ix = (long)floor((g->x[i] - x_lo) / c->cell_size[0]);
-        long iy = (long)floor(g->y[i] / c->cell_size[1]);
-        long iz = (long)floor(g->z[i] / c->cell_size[2]);
-        at[0] = ix < 0 ? 0 : ix >= c->ncell[0] ? c->ncell[0] - 1 : ix;
-        at[1] = iy < 0 ? 0 : iy >= c->ncell[1] ? c->ncell[1] - 1 : iy;
-        at[2] = iz < 0 ? 0 : iz >= c->ncell[2] ? c->ncell[2] - 1 : iz;
+        cell_of_grain(c, g, i, x_lo, at);
         count[0] = axis_offsets(c->ncell[0], at[0], c->periodic_x, off[0]);
         count[1] = axis_offsets(c->ncell[1], at[1], true, off[1]);
         count[2] = axis_offsets(c->ncell[2], at[2], false, off[2]);

@@ -6,6 +6,7 @@
 #ifndef SEDSIM_GRAINS_H
 #define SEDSIM_GRAINS_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -49,6 +50,16 @@ void grains_free(Grains *g);
 static inline double grains_unwrapped(double x, int32_t image, double length)
 {
     return x + (double)image * length;
+}
+
+/* Brings x back into [0, length) and counts the periodic images it crossed. */
+static inline void wrap_periodic(double *x, int32_t *image, double length)
+{
+    if (*x >= length || *x < 0.0) {
+        double shift = floor(*x / length);
+        *x -= shift * length;
+        *image += (int32_t)shift;
+    }
 }
 
 /* Nearest periodic image of a separation dx along an axis of the given length, for |dx| below

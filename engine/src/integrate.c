@@ -149,16 +149,6 @@ static inline void step_grain(const Stepper *st, const Grains *g, size_t i, doub
     }
 }
 
-/* Keeps x in [0, L) and counts the periodic images crossed. */
-static inline void wrap(double *x, int32_t *image, double length)
-{
-    if (*x >= length || *x < 0.0) {
-        double shift = floor(*x / length);
-        *x -= shift * length;
-        *image += (int32_t)shift;
-    }
-}
-
 AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
     long first_bad = -1;
@@ -177,8 +167,8 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
             bed_rough_contact(x, v, radius, st->bed_grain_diameter, st->bed_spacing_x,
                               st->bed_spacing_y, st->bed_restitution);
         top_wall_contact(x, v, radius, st->top, st->bed_restitution);
-        if (st->wrap_x) wrap(&x[0], &g->image_x[i], st->length_x);
-        wrap(&x[1], &g->image_y[i], st->length_y);
+        if (st->wrap_x) wrap_periodic(&x[0], &g->image_x[i], st->length_x);
+        wrap_periodic(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];
         g->vx[i] = v[0], g->vy[i] = v[1], g->vz[i] = v[2];
         double speed2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];

@@ -184,11 +184,7 @@ size_t par_migrate(Grains *g, const Slab *slab)
     int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
     for (size_t i = 0; i < g->n_own;) {
         /* between migrations a grain may stray outside the box: wrap it now */
-        if (g->x[i] >= slab->length_x || g->x[i] < 0.0) {
-            double shift = floor(g->x[i] / slab->length_x);
-            g->x[i] -= shift * slab->length_x;
-            g->image_x[i] += (int32_t)shift;
-        }
+        wrap_periodic(&g->x[i], &g->image_x[i], slab->length_x);
         double x = g->x[i];
         if (x >= slab->lo && x < slab->hi) {
             i++;

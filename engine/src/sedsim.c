@@ -218,6 +218,14 @@ static void cell_range(const Run *r, double *x_lo, double *x_hi)
     *x_hi = r->domain ? r->slab.hi + r->slab.halo : r->scene->domain_size[0];
 }
 
+/* Domain mode: hands grains that left the slab to their new owner; arrivals get their force
+ * constants. */
+static void migrate(Run *r)
+{
+    size_t first_new = par_migrate(&r->grains, &r->slab);
+    forces_grain_constants(r->scene, &r->grains, first_new, r->grains.n_own);
+}
+
 /* Regroups the grains: move them to the slab that owns them (domain), store them in cell
  * order, and rebuild the halos. The neighbour list is rebuilt at the next collision phase. */
 static void regroup(Run *r)
@@ -225,10 +233,7 @@ static void regroup(Run *r)
     Grains *g = &r->grains;
     double x_lo, x_hi;
     cell_range(r, &x_lo, &x_hi);
-    if (r->domain) {
-        size_t first_new = par_migrate(g, &r->slab);
-        forces_grain_constants(r->scene, g, first_new, g->n_own);
-    }
+    if (r->domain) migrate(r);
     collider_sort_grains(&r->collider, g, x_lo, x_hi);
     if (r->domain) par_exchange_halo(g, &r->slab);
     else par_share(g->n, par_rank(), &r->lo, &r->hi);
@@ -245,10 +250,8 @@ static void exchange(Run *r, bool regroup_due)
         timer_add(T_WAIT, t0);
         t0 = wall_now();
         if (!r->domain) par_allgather_state(&r->grains);
-        else if (!collide || regroup_due) {
-            size_t first_new = par_migrate(&r->grains, &r->slab);
-            forces_grain_constants(r->scene, &r->grains, first_new, r->grains.n_own);
-        } else par_refresh_halo(&r->grains, &r->slab);
+        else if (!collide || regroup_due) migrate(r);
+        else par_refresh_halo(&r->grains, &r->slab);
         timer_add(T_TRANSFER, t0);
     }
     if (collide && regroup_due) {
