@@ -12,7 +12,8 @@ COPY scripts/setup.sh scripts/setup.sh
 COPY requirements.txt requirements.txt
 RUN bash scripts/setup.sh && rm -rf /var/lib/apt/lists/*
 COPY engine engine
-RUN make -C engine && engine/build/sedsim --schema > /dev/null
+# ARCH: an image runs on machines other than the one that built it (see engine/Makefile)
+RUN make -C engine ARCH="-march=x86-64-v2" && engine/build/sedsim --schema > /dev/null
 
 FROM debian:bookworm-slim AS runtime
 ENV DEBIAN_FRONTEND=noninteractive

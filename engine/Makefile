@@ -2,7 +2,9 @@
 CC = mpicc
 PKGS = hdf5 libcjson
 CFLAGS ?= -O3 -g
-CFLAGS += -std=c11 -D_GNU_SOURCE -Wall -Wextra -Wno-unused-parameter -Werror=implicit-function-declaration \
+# the force loop is written for vector units; ARCH= (empty) builds for any x86-64
+ARCH ?= -march=native -mprefer-vector-width=512
+CFLAGS += $(ARCH) -fno-math-errno -fno-trapping-math -fopenmp-simd -std=c11 -D_GNU_SOURCE -Wall -Wextra -Wno-unused-parameter -Werror=implicit-function-declaration \
           $(shell pkg-config --cflags $(PKGS))
 LDLIBS = $(shell pkg-config --libs $(PKGS)) -lm
 SRC = $(wildcard src/*.c)
@@ -14,8 +16,8 @@ build/sedsim: $(OBJ)
 	mv -f $@.tmp $@
 
 # unit checks of single kernels (run by tests/engine/test_kernels.py)
-build/test_fastmath: tests/test_fastmath.c build/obj/fastmath.o src/fastmath.h
-	$(CC) $(CFLAGS) -o $@ tests/test_fastmath.c build/obj/fastmath.o -lm
+build/test_fastmath: tests/test_fastmath.c src/fastmath.h src/fastmath_table.h
+	$(CC) $(CFLAGS) -o $@ tests/test_fastmath.c -lm
 
 tests: build/test_fastmath
 

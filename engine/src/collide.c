@@ -38,10 +38,9 @@ void collider_free(Collider *c)
     free(c->dvy);
     free(c->dvz);
     free(c->list);
+    free(c->list_owner);
+    free(c->gap);
     free(c->list_start);
-    free(c->x_built);
-    free(c->y_built);
-    free(c->z_built);
 }
 
 double soft_contact_time(const Collider *c, double smallest_mass)
@@ -62,20 +61,21 @@ static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t
     double qx = g->x[b] - g->x[a], qy = g->y[b] - g->y[a], qz = g->z[b] - g->z[a];
     if (c->periodic_x) qx = nearest_image(qx, c->length[0]);
     qy = nearest_image(qy, c->length[1]);
-    double qreach = g->radius[a] + g->radius[b];
+    const size_t mask = g->constants_mask;
+    double qreach = g->radius[a & mask] + g->radius[b & mask];
     if (qx * qx + qy * qy + qz * qz >= qreach * qreach) return 0;
     size_t lo = g->id[a] < g->id[b] ? a : b, hi = lo == a ? b : a;
     double dx = g->x[hi] - g->x[lo], dy = g->y[hi] - g->y[lo], dz = g->z[hi] - g->z[lo];
     if (c->periodic_x) dx = nearest_image(dx, c->length[0]);
     dy = nearest_image(dy, c->length[1]);
-    double reach = g->radius[lo] + g->radius[hi];
+    double reach = g->radius[lo & mask] + g->radius[hi & mask];
     double dist2 = dx * dx + dy * dy + dz * dz;
     if (dist2 >= reach * reach || dist2 == 0.0) return 0;
     double dist = sqrt(dist2);
     double nx = dx / dist, ny = dy / dist, nz = dz / dist; /* unit normal from lo to hi */
     double vn = (g->vx[lo] - g->vx[hi]) * nx + (g->vy[lo] - g->vy[hi]) * ny +
                 (g->vz[lo] - g->vz[hi]) * nz; /* > 0: approaching */
-    double m_lo = g->mass[lo], m_hi = g->mass[hi], reduced = m_lo * m_hi / (m_lo + m_hi);
+    double m_lo = g->mass[lo & mask], m_hi = g->mass[hi & mask], reduced = m_lo * m_hi / (m_lo + m_hi);
     *overlap = reach - dist;
     double impulse = 0.0;
     if (c->model == COLLIDE_HARD) {
@@ -102,6 +102,11 @@ static inline void cell_of_grain(const Collider *c, const Grains *g, size_t i, d
     }
 }
 
+static inline long cell_index(const Collider *c, long ax, long ay, long az)
+{
+    return ax * c->stride[0] + ay * c->stride[1] + az * c->stride[2];
+}
+
 static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
 {
     double span[3] = {x_hi - x_lo, c->length[1], c->length[2]};
@@ -120,6 +125,17 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
         c->ncell[k] = (c->ncell[k] + 1) / 2;
     }
     for (int k = 0; k < 3; k++) c->cell_size[k] = span[k] / (double)c->ncell[k];
+    /* strides: the axis with the fewest cells varies fastest, the one with the most slowest */
+    int order[3] = {0, 1, 2};
+    for (int a = 0; a < 2; a++)
+        for (int b = a + 1; b < 3; b++)
+            if (c->ncell[order[b]] < c->ncell[order[a]]) {
+                int t = order[a];
+                order[a] = order[b], order[b] = t;
+            }
+    c->stride[order[0]] = 1;
+    c->stride[order[1]] = c->ncell[order[0]];
+    c->stride[order[2]] = c->ncell[order[0]] * c->ncell[order[1]];
     c->origin_x = x_lo;
     if ((size_t)total + 1 > c->cells_capacity) {
         free(c->cell_start);
@@ -138,7 +154,7 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
     for (size_t i = 0; i < g->n; i++) {
         long at[3];
         cell_of_grain(c, g, i, x_lo, at);
-        long cell = (at[2] * c->ncell[1] + at[1]) * c->ncell[0] + at[0];
+        long cell = cell_index(c, at[0], at[1], at[2]);
         c->cell_of[i] = cell;
         c->cell_start[cell + 1]++;
     }
@@ -190,19 +206,15 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
 {
     build_cells(c, g, x_lo, x_hi);
     size_t own = hi - lo, used = 0;
+    size_t span = 0;
     if (own + 1 > c->list_rows) {
-        free(c->list_start), free(c->x_built), free(c->y_built), free(c->z_built);
+        free(c->list_start);
         c->list_rows = own + 1;
         c->list_start = malloc(c->list_rows * sizeof *c->list_start);
-        c->x_built = malloc(c->list_rows * sizeof(double));
-        c->y_built = malloc(c->list_rows * sizeof(double));
-        c->z_built = malloc(c->list_rows * sizeof(double));
-        if (!c->list_start || !c->x_built || !c->y_built || !c->z_built)
-            die(EXIT_INTERNAL, "out of memory for the neighbour list");
+        if (!c->list_start) die(EXIT_INTERNAL, "out of memory for the neighbour list");
     }
     for (size_t i = lo; i < hi; i++) {
         c->list_start[i - lo] = used;
-        c->x_built[i - lo] = g->x[i], c->y_built[i - lo] = g->y[i], c->z_built[i - lo] = g->z[i];
         long at[3], off[3][3];
         int count[3];
         cell_of_grain(c, g, i, x_lo, at);
@@ -212,7 +224,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
         for (int a = 0; a < count[2]; a++)
             for (int b = 0; b < count[1]; b++)
                 for (int k = 0; k < count[0]; k++) {
-                    long cell = (off[2][a] * c->ncell[1] + off[1][b]) * c->ncell[0] + off[0][k];
+                    long cell = cell_index(c, off[0][k], off[1][b], off[2][a]);
                     for (long p = c->cell_start[cell]; p < c->cell_start[cell + 1]; p++) {
                         size_t j = c->sorted[p];
                         if (j == i) continue;
@@ -224,56 +236,137 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
                         if (used == c->list_capacity) {
                             c->list_capacity = 2 * c->list_capacity + 1024;
                             c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
-                            if (!c->list) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+                            c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
+                            if (!c->list || !c->list_owner)
+                                die(EXIT_INTERNAL, "out of memory for the neighbour list");
                         }
-                        c->list[used++] = j;
+                        c->list_owner[used] = (uint32_t)i;
+                        c->list[used++] = (uint32_t)j;
+                        if (j >= lo && j < hi && (j > i ? j - i : i - j) > span)
+                            span = j > i ? j - i : i - j;
                     }
                 }
     }
     c->list_start[own] = used;
     c->list_lo = lo, c->list_hi = hi;
+    c->span = span;
     c->list_valid = true;
     c->rebuilds++;
 }
 
-void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
+/* Makes the kick ring hold at least `need` grains (a power of two, a multiple of a chunk). */
+static void reserve_ring(Collider *c, size_t need)
 {
-    if (c->model == COLLIDE_NONE || g->n < 2) return;
-    if (g->capacity > c->dv_capacity) {
-        free(c->dvx);
-        free(c->dvy);
-        free(c->dvz);
-        size_t cap = g->capacity;
-        c->dvx = malloc(cap * sizeof(double));
-        c->dvy = malloc(cap * sizeof(double));
-        c->dvz = malloc(cap * sizeof(double));
-        if (!c->dvx || !c->dvy || !c->dvz) die(EXIT_INTERNAL, "out of memory for collisions");
-        c->dv_capacity = cap;
+    size_t ring = KICK_CHUNK;
+    while (ring < need) ring *= 2;
+    if (ring <= c->dv_capacity) {
+        c->ring = ring;
+        return;
     }
-    const bool cells = c->search == SEARCH_CELLS;
-    if (cells && (!c->list_valid || c->list_lo != lo || c->list_hi != hi))
-        build_list(c, g, lo, hi, x_lo, x_hi);
+    free(c->dvx), free(c->dvy), free(c->dvz);
+    c->dvx = malloc(ring * sizeof(double));
+    c->dvy = malloc(ring * sizeof(double));
+    c->dvz = malloc(ring * sizeof(double));
+    if (!c->dvx || !c->dvy || !c->dvz) die(EXIT_INTERNAL, "out of memory for collisions");
+    c->dv_capacity = c->ring = ring;
+}
+
+void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
+                         double x_hi)
+{
+    if (c->search == SEARCH_CELLS) {
+        if (!c->list_valid || c->list_lo != lo || c->list_hi != hi) build_list(c, g, lo, hi, x_lo, x_hi);
+    } else c->span = hi - lo; /* all pairs: every grain is a partner of every other */
+    c->dv_lo = lo;
+    /* in flight: the chunk being advanced, the span after it, and the chunk being collided */
+    size_t need = c->span + 2 * KICK_CHUNK;
+    reserve_ring(c, need < hi - lo ? need : hi - lo);
+}
+
+enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
+
+/* Kick of grain i from the touching partners given (all pairs: every other grain), summed in
+ * partner-id order. Returns the number of contacts. */
+static int grain_kick(const Collider *c, const Grains *g, size_t i, const uint32_t *partners,
+                      size_t count, double kick[3], double *max_overlap)
+{
+    Contact list[MAX_CONTACTS];
+    int n = 0;
+    if (partners)
+        for (size_t k = 0; k < count; k++) n = add_contact(c, g, i, partners[k], list, n, max_overlap);
+    else /* all pairs: the lesson's loop */
+        for (size_t j = 0; j < g->n; j++)
+            if (j != i) n = add_contact(c, g, i, j, list, n, max_overlap);
+    if (n > 1) qsort(list, (size_t)n, sizeof list[0], by_partner);
+    kick[0] = kick[1] = kick[2] = 0.0;
+    for (int k = 0; k < n; k++)
+        kick[0] += list[k].dv[0], kick[1] += list[k].dv[1], kick[2] += list[k].dv[2];
+    return n;
+}
+
+/* gap[p - p0] for the list entries p0..p1-1: squared centre distance minus squared contact
+ * distance, negative for touching pairs. One pass of vector code over the flat list. */
+static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
+{
+    const uint32_t *restrict owner = c->list_owner, *restrict partner = c->list;
+    const double *restrict X = g->x, *restrict Y = g->y, *restrict Z = g->z, *restrict R = g->radius;
+    double *restrict gap = c->gap;
+    const size_t mask = g->constants_mask;
+    const double lx = c->length[0], ly = c->length[1];
+    const bool periodic_x = c->periodic_x;
+    for (size_t p = p0; p < p1; p++) {
+        const uint32_t i = owner[p], j = partner[p];
+        double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
+        dx = periodic_x ? nearest_image(dx, lx) : dx;
+        double reach = R[i & mask] + R[j & mask];
+        gap[p - p0] = dx * dx + dy * dy + dz * dz - reach * reach;
+    }
+}
+
+void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
+{
+    const size_t lo = c->dv_lo, slot_mask = c->ring - 1;
     long contacts = 0;
-    double max_overlap = 0.0;
-    for (size_t i = lo; i < hi; i++) {
-        Contact list[MAX_CONTACTS];
-        int n = 0;
-        if (cells) {
-            for (size_t p = c->list_start[i - lo]; p < c->list_start[i - lo + 1]; p++)
-                n = add_contact(c, g, i, c->list[p], list, n, &max_overlap);
-        } else { /* all pairs: the lesson's loop */
-            for (size_t j = 0; j < g->n; j++)
-                if (j != i) n = add_contact(c, g, i, j, list, n, &max_overlap);
-        }
-        if (n > 1) qsort(list, (size_t)n, sizeof list[0], by_partner);
-        double sx = 0.0, sy = 0.0, sz = 0.0;
-        for (int k = 0; k < n; k++) sx += list[k].dv[0], sy += list[k].dv[1], sz += list[k].dv[2];
-        c->dvx[i] = sx, c->dvy[i] = sy, c->dvz[i] = sz;
-        contacts += n;
+    double max_overlap = 0.0, kick[3];
+    for (size_t i = from; i < to; i++) { /* no contact: no kick */
+        const size_t slot = (i - lo) & slot_mask;
+        c->dvx[slot] = c->dvy[slot] = c->dvz[slot] = 0.0;
     }
-    for (size_t i = lo; i < hi; i++) g->vx[i] += c->dvx[i], g->vy[i] += c->dvy[i], g->vz[i] += c->dvz[i];
+    if (c->search != SEARCH_CELLS) {
+        for (size_t i = from; i < to; i++) {
+            contacts += grain_kick(c, g, i, NULL, 0, kick, &max_overlap);
+            const size_t slot = (i - lo) & slot_mask;
+            c->dvx[slot] = kick[0], c->dvy[slot] = kick[1], c->dvz[slot] = kick[2];
+        }
+    } else {
+        /* touching pairs are rare: find them with the vector pass, then work out the kicks of
+         * the grains that have one from all their listed partners */
+        if (!c->gap && !(c->gap = malloc(GAP_BATCH * sizeof *c->gap)))
+            die(EXIT_INTERNAL, "out of memory for collisions");
+        const size_t first = c->list_start[from - lo], last = c->list_start[to - lo];
+        size_t done_owner = SIZE_MAX;
+        for (size_t p0 = first; p0 < last; p0 += GAP_BATCH) {
+            const size_t p1 = last - p0 > GAP_BATCH ? p0 + GAP_BATCH : last;
+            list_gaps(c, g, p0, p1);
+            for (size_t p = p0; p < p1; p++) {
+                const size_t i = c->list_owner[p];
+                if (!(c->gap[p - p0] < 0.0) || i == done_owner) continue;
+                const size_t start = c->list_start[i - lo], end = c->list_start[i - lo + 1];
+                contacts += grain_kick(c, g, i, c->list + start, end - start, kick, &max_overlap);
+                const size_t slot = (i - lo) & slot_mask;
+                c->dvx[slot] = kick[0], c->dvy[slot] = kick[1], c->dvz[slot] = kick[2];
+                done_owner = i;
+            }
+        }
+    }
     c->contacts_total += contacts;
     if (max_overlap > c->max_overlap_seen) c->max_overlap_seen = max_overlap;
+}
+
+Kicks collider_kicks(const Collider *c, size_t start)
+{
+    const size_t slot = (start - c->dv_lo) & (c->ring - 1);
+    return (Kicks){c->dvx + slot, c->dvy + slot, c->dvz + slot};
 }
 
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)

@@ -8,8 +8,10 @@
 
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include "grains.h"
+#include "integrate.h"
 #include "scene.h"
 
 typedef struct Collider {
@@ -23,18 +25,27 @@ typedef struct Collider {
     bool periodic_x;           /* false in domain mode on several ranks: halos stand in */
     double skin;               /* m: the neighbour list holds pairs this much beyond contact */
     double reach;              /* largest contact distance plus the skin, m: the cell size */
-    /* cells: grains sorted by cell (counting sort, rebuilt each step) */
-    long ncell[3];
+    /* cells: grains sorted by cell (counting sort). The axis with the most cells varies
+     * slowest, so that neighbouring cells lie close together in memory. */
+    long ncell[3], stride[3];
     double origin_x, cell_size[3];
     size_t cells_capacity, grains_capacity, dv_capacity;
     long *cell_start, *cell_of;
     size_t *sorted;
+    /* the kicks (velocity changes, m/s) of grains lo..: grain i's in slot (i - lo) & (ring - 1),
+     * a ring that holds the grains from the oldest not yet advanced to the newest collided */
     double *dvx, *dvy, *dvz;
-    /* the neighbour list of grains list_lo..list_hi-1 and where they stood when it was built */
+    size_t dv_lo, ring;
+    /* the neighbour list of grains list_lo..list_hi-1: entry p pairs grain list_owner[p] with
+     * grain list[p]; grain i's entries are list_start[i - lo] .. list_start[i - lo + 1] - 1 */
     bool list_valid;
     size_t list_lo, list_hi, list_rows, list_capacity;
-    size_t *list_start, *list;
-    double *x_built, *y_built, *z_built;
+    size_t *list_start;
+    uint32_t *list, *list_owner;
+    double *gap;               /* scratch: squared distance minus squared contact distance */
+    /* the largest |i - j| of listed partners that are both advanced in [lo, hi): a grain may be
+     * advanced once every grain up to this many places after it has its kick */
+    size_t span;
     long rebuilds;
     /* what the collisions found so far: touching (grain, partner) pairs summed over steps (each
      * pair is seen from both grains), and the deepest overlap, m */
@@ -48,11 +59,20 @@ void collider_free(Collider *c);
 /* Shortest duration of a soft contact between the lightest grains, s (INFINITY if not soft). */
 double soft_contact_time(const Collider *c, double smallest_mass);
 
-/* Applies this step's collisions to grains lo..hi-1; every grain held (own and halo copies) is a
- * partner. x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). The cells
- * search keeps a neighbour list (pairs within contact distance plus the skin), rebuilt when it
- * is marked invalid or the range changes. */
-void collide_grains(Collider *c, Grains *g, size_t lo, size_t hi, double x_lo, double x_hi);
+/* Grains are advanced in chunks of this many (a power of two); see collider_kicks. */
+enum { KICK_CHUNK = 512 };
+
+/* Prepares this step's collisions of grains lo..hi-1 (every grain held, own and halo copies,
+ * is a partner). x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). The
+ * cells search keeps a neighbour list (pairs within contact distance plus the skin), rebuilt
+ * when it is marked invalid or the range changes. */
+void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
+                         double x_hi);
+/* Computes the kicks of grains from..to-1 (within lo..hi) from the state at the start of the
+ * step: none of their partners may have been advanced yet. */
+void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
+/* The kicks of grains start.. (start - lo a multiple of KICK_CHUNK), contiguous for one chunk. */
+Kicks collider_kicks(const Collider *c, size_t start);
 
 /* Stores the own grains in cell order, so that neighbours sit together in memory, and marks
  * the neighbour list invalid. Drops the halo copies (refresh them afterwards). */

@@ -1,77 +1,113 @@
-/* fastmath.h: x^p and ln x for the force loop, from tables with cubic Hermite interpolation.
+/* fastmath.h: ln x, e^y and x^p for the force loop, written so that the compiler can turn a
+ * loop over grains into vector code (no branches, no calls, one small table).
  *
  * Schiller-Naumann drag needs Re^0.687 and the log law ln(z/z0) (three times with lift) for
- * every grain at every stage: with libm's pow and log they were a third of a step. Writing
- * x = m 2^e with m in [1, 2), x^p = m^p (2^p)^e and ln x = ln m + e ln 2, where m^p and ln m
- * come from 512-interval cubic Hermite tables (values and slopes exact at the nodes, so the
- * error is below h^4 max|f''''| / 384: 3e-14 relative for x^p, 3e-13 absolute for ln m) and
- * (2^p)^e from a table over e. Zero, subnormal, infinite and NaN arguments go to libm. */
+ * every grain at every stage: with libm's pow and log they were a third of a step, and libm
+ * calls keep a loop scalar. Here
+ *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the centre of one of 128 intervals,
+ *         so |r| < 1/256 and ln(1 + r) is a degree-7 polynomial (truncation below 1e-20);
+ *         ln x = e ln 2 + ln c + ln(1 + r).                        error ~2e-15 absolute
+ *   e^y:  y = n ln 2 + r with |r| <= ln 2 / 2; e^r from its Taylor series to r^13 (truncation
+ *         4e-18), times 2^n built in the exponent bits.              error ~3e-16 relative
+ *   x^p = e^(p ln x).                                                error ~2e-15 relative
+ * Vector and scalar code run the same operations (fused multiply-adds are spelled out, never
+ * left to the compiler), so a grain's result does not depend on where it sits in an array.
+ * Domains: fast_log for normal positive x (DBL_MIN..DBL_MAX; others give an unspecified value,
+ * callers guard), fast_exp clamps y to [-708, 709], fast_power gives 0 for x < DBL_MIN. */
 #ifndef SEDSIM_FASTMATH_H
 #define SEDSIM_FASTMATH_H
 
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
-#define FASTMATH_BITS 9
-#define FASTMATH_INTERVALS (1 << FASTMATH_BITS)
-#define FASTMATH_EXP_MIN (-1022)
-#define FASTMATH_EXP_MAX 1023
+/* Functions of the force loop: always inlined, so that the loop stays one piece of vector code */
+#define HOT_INLINE static inline __attribute__((always_inline))
 
-typedef struct FastPower {
-    double p;
-    double node[FASTMATH_INTERVALS][4]; /* f(m0), f(m1), h f'(m0), h f'(m1) per interval */
-    double scale[FASTMATH_EXP_MAX - FASTMATH_EXP_MIN + 1]; /* (2^p)^e */
-} FastPower;
+/* a * b + c, rounded once where the machine has fused multiply-add */
+#if defined(__FMA__) || defined(__AVX512F__)
+#define MUL_ADD(a, b, c) __builtin_fma((a), (b), (c))
+#else
+#define MUL_ADD(a, b, c) ((a) * (b) + (c))
+#endif
 
-typedef struct FastLog {
-    double node[FASTMATH_INTERVALS][4];
-} FastLog;
+/* 1/c and ln c for the centre c of each interval of [1, 2), a compile-time constant */
+#include "fastmath_table.h"
 
-void fast_power_init(FastPower *t, double p);
-void fast_log_init(FastLog *t);
-
-/* The tables the force law uses: Re^0.687 (Schiller-Naumann) and ln (the log law). Filled by
- * fastmath_init() (idempotent) before the first force evaluation; read-only afterwards. */
-extern FastPower re_power_0687;
-extern FastLog natural_log;
-void fastmath_init(void);
-
-/* Splits a positive normal x into m in [1, 2) (its interval k and position s in [0, 1)) and e. */
-static inline int fastmath_split(double x, int *k, double *s, int *e)
+HOT_INLINE double fastmath_bits_to_double(uint64_t u)
 {
-    uint64_t bits;
-    memcpy(&bits, &x, sizeof bits);
-    int biased = (int)(bits >> 52) & 0x7ff;
-    if (biased == 0 || biased == 0x7ff) return 0;
-    uint64_t mantissa = bits & 0xfffffffffffffull;
-    *e = biased - 1023;
-    *k = (int)(mantissa >> (52 - FASTMATH_BITS));
-    *s = (double)(mantissa & ((1ull << (52 - FASTMATH_BITS)) - 1)) * 0x1p-43;
-    return 1;
+    double d;
+    memcpy(&d, &u, sizeof d);
+    return d;
 }
 
-static inline double hermite(const double n[4], double s)
+HOT_INLINE uint64_t fastmath_double_to_bits(double d)
 {
-    double s2 = s * s, s3 = s2 * s;
-    return n[0] * (2 * s3 - 3 * s2 + 1) + n[1] * (3 * s2 - 2 * s3) + n[2] * (s3 - 2 * s2 + s) +
-           n[3] * (s3 - s2);
+    uint64_t u;
+    memcpy(&u, &d, sizeof u);
+    return u;
 }
 
-static inline double fast_power(const FastPower *t, double x)
+#define FASTMATH_LN2_HI 0x1.62e42fefa3800p-1 /* ln 2 split so that e * LN2_HI is exact */
+#define FASTMATH_LN2_LO 0x1.ef35793c76730p-45
+
+HOT_INLINE double fast_log(double x)
 {
-    int k, e;
-    double s;
-    if (x <= 0.0 || !fastmath_split(x, &k, &s, &e)) return pow(x, t->p);
-    return hermite(t->node[k], s) * t->scale[e - FASTMATH_EXP_MIN];
+    uint64_t bits = fastmath_double_to_bits(x);
+    double e = (double)((int64_t)(bits >> 52) - 1023);
+    int k = (int)((bits >> (52 - FASTMATH_LOG_BITS)) & (FASTMATH_LOG_INTERVALS - 1));
+    double m = fastmath_bits_to_double((bits & 0xfffffffffffffull) | 0x3ff0000000000000ull);
+    double r = MUL_ADD(m, fastmath_inv_centre[k], -1.0);
+    double p = MUL_ADD(r, 1.0 / 7.0, -1.0 / 6.0);
+    p = MUL_ADD(p, r, 1.0 / 5.0);
+    p = MUL_ADD(p, r, -1.0 / 4.0);
+    p = MUL_ADD(p, r, 1.0 / 3.0);
+    p = MUL_ADD(p, r, -1.0 / 2.0);
+    double log1p_r = MUL_ADD(p * r, r, r);
+    return MUL_ADD(e, FASTMATH_LN2_HI, fastmath_log_centre[k] + MUL_ADD(e, FASTMATH_LN2_LO, log1p_r));
 }
 
-static inline double fast_log(const FastLog *t, double x)
+HOT_INLINE double fast_exp(double y)
 {
-    int k, e;
-    double s;
-    if (x <= 0.0 || !fastmath_split(x, &k, &s, &e)) return log(x);
-    return hermite(t->node[k], s) + (double)e * M_LN2;
+    y = y < -708.0 ? -708.0 : y > 709.0 ? 709.0 : y;
+    /* n = nearest integer to y / ln 2, read from the low bits of a shifted sum */
+    const double shift = 0x1.8p52;
+    double t = MUL_ADD(y, 1.4426950408889634, shift);
+    uint64_t n_bits = fastmath_double_to_bits(t);
+    double n = t - shift;
+    double r = MUL_ADD(n, -FASTMATH_LN2_LO, MUL_ADD(n, -FASTMATH_LN2_HI, y));
+    double p = 1.0 / 6227020800.0; /* 1/13! */
+    p = MUL_ADD(p, r, 1.0 / 479001600.0);
+    p = MUL_ADD(p, r, 1.0 / 39916800.0);
+    p = MUL_ADD(p, r, 1.0 / 3628800.0);
+    p = MUL_ADD(p, r, 1.0 / 362880.0);
+    p = MUL_ADD(p, r, 1.0 / 40320.0);
+    p = MUL_ADD(p, r, 1.0 / 5040.0);
+    p = MUL_ADD(p, r, 1.0 / 720.0);
+    p = MUL_ADD(p, r, 1.0 / 120.0);
+    p = MUL_ADD(p, r, 1.0 / 24.0);
+    p = MUL_ADD(p, r, 1.0 / 6.0);
+    p = MUL_ADD(p, r, 0.5);
+    p = MUL_ADD(p, r, 1.0);
+    p = MUL_ADD(p, r, 1.0);
+    double scale = fastmath_bits_to_double((n_bits + 1023u) << 52); /* 2^n */
+    return p * scale;
+}
+
+/* a where `when` holds, else b, for finite a and b. Both are computed and weighted by 1 and 0:
+ * written as `when ? a : b` the compiler would move each computation into its own branch,
+ * and a loop with branches (and calls inside them) is not made into vector code. */
+HOT_INLINE double blend(int when, double a, double b)
+{
+    double w = when ? 1.0 : 0.0;
+    return w * a + (1.0 - w) * b;
+}
+
+HOT_INLINE double fast_power(double x, double p)
+{
+    double power = fast_exp(p * fast_log(x >= DBL_MIN ? x : 1.0));
+    return blend(x >= DBL_MIN, power, 0.0);
 }
 
 #endif

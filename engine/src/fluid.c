@@ -7,7 +7,6 @@ void fluid_init(Fluid *f, const Scene *s)
     f->ustar_kappa = s->shear_velocity / VON_KARMAN;
     f->z0 = s->roughness / 30.0;
     f->log_z0 = log(f->z0);
-    fastmath_init();
     f->depth = s->depth;
     f->exponent = s->power_exponent;
     f->rows = s->table_rows;

@@ -11,7 +11,7 @@
 #define VON_KARMAN 0.41
 
 typedef struct Fluid {
-    int profile;        /* enum FluidProfile */
+    int profile;        /* enum FluidProfile (the same as the force law's) */
     double speed;       /* U, m/s (uniform, linear, power) */
     double ustar_kappa; /* u_star / kappa, m/s (log) */
     double z0;          /* roughness length k_s/30, m (log) */
@@ -42,14 +42,17 @@ void fluid_init(Fluid *f, const Scene *s);
 
 /* Streamwise fluid velocity (m/s) at height z (m) above the bed. Zero at and below the bed,
  * held at its surface value above the depth H. */
-static inline double fluid_u(const Fluid *f, double z)
+HOT_INLINE double fluid_u(const Fluid *f, int profile, double z)
 {
-    if (f->profile == PROFILE_TABLE) return fluid_table_u(f, z);
+    if (profile == PROFILE_TABLE) return fluid_table_u(f, z);
     if (z > f->depth) z = f->depth;
-    switch (f->profile) {
+    switch (profile) {
     case PROFILE_UNIFORM: return f->speed;
     case PROFILE_LINEAR: return z > 0 ? f->speed * z / f->depth : 0.0;
-    case PROFILE_LOG: return z > f->z0 ? f->ustar_kappa * (fast_log(&natural_log, z) - f->log_z0) : 0.0;
+    case PROFILE_LOG: { /* taken at z0 or above, so that it is defined and needs no branch */
+        double u = f->ustar_kappa * (fast_log(z > f->z0 ? z : f->z0) - f->log_z0);
+        return blend(z > f->z0, u, 0.0);
+    }
     case PROFILE_POWER: return z > 0 ? f->speed * pow(z / f->depth, f->exponent) : 0.0;
     case PROFILE_TABLE: return fluid_table_u(f, z);
     default: return 0.0;

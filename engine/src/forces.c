@@ -2,21 +2,21 @@
 
 void physics_init(Physics *ph, const Scene *s)
 {
-    fastmath_init();
     fluid_init(&ph->fluid, s);
-    ph->drag = s->drag;
+    ph->law.drag = s->drag;
     ph->drag_coefficient = s->drag_coefficient;
     bool flowing = s->profile != PROFILE_STILL &&
                    !(s->profile != PROFILE_LOG && s->profile != PROFILE_TABLE && s->velocity == 0.0) &&
                    !(s->profile == PROFILE_LOG && s->shear_velocity == 0.0);
     bool sheared = flowing && s->profile != PROFILE_UNIFORM;
-    ph->need_lift = s->lift && sheared && s->fluid_density > 0 && s->lift_coefficient > 0;
-    ph->magnus = s->magnus && s->fluid_density > 0 && s->magnus_coefficient > 0;
-    ph->spin_decay = s->spin_decay;
+    ph->law.lift = s->lift && sheared && s->fluid_density > 0 && s->lift_coefficient > 0;
+    ph->law.magnus = s->magnus && s->fluid_density > 0 && s->magnus_coefficient > 0;
+    ph->law.spin_decay = s->spin_decay;
     for (int k = 0; k < 3; k++) ph->spin[k] = s->spin[k];
     ph->time = 0.0;
-    ph->need_fluid = flowing && (ph->drag != DRAG_NONE || ph->need_lift || ph->magnus);
-    if (!ph->need_fluid) ph->fluid.profile = PROFILE_STILL;
+    bool need_fluid = flowing && (ph->law.drag != DRAG_NONE || ph->law.lift || ph->law.magnus);
+    ph->law.profile = need_fluid ? s->profile : PROFILE_STILL;
+    ph->fluid.profile = ph->law.profile;
 }
 
 void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi)
@@ -45,7 +45,6 @@ void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi)
 
 double drag_factor(const Scene *s, double d, double rel_speed)
 {
-    fastmath_init();
     return drag_rate(s->drag, s->drag_coefficient, 3.0 * M_PI * s->viscosity * d,
                      0.5 * s->fluid_density * M_PI / 4.0 * d * d,
                      s->fluid_density * d / s->viscosity, rel_speed);

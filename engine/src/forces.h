@@ -19,14 +19,21 @@
 #include "grains.h"
 #include "scene.h"
 
-typedef struct Physics {
-    Fluid fluid;
+/* Which parts of the force law a scene switches on. The force loop is compiled once with these
+ * as constants for the usual sediment scene (see integrate.c), and once reading them at run
+ * time for every other scene. */
+typedef struct ForceLaw {
+    int profile;            /* enum FluidProfile; PROFILE_STILL when no force reads the fluid */
     int drag;               /* enum DragLaw */
-    double drag_coefficient;
-    bool need_fluid;        /* a drag law or lift reads the fluid velocity */
-    bool need_lift;         /* lift on and the flow sheared */
+    bool lift;              /* lift on and the flow sheared */
     bool magnus;            /* Magnus force on */
     bool spin_decay;
+} ForceLaw;
+
+typedef struct Physics {
+    Fluid fluid;
+    ForceLaw law;
+    double drag_coefficient;
     double spin[3];         /* rad/s at t = 0 */
     double time;            /* s: the time the spin is taken at (start of the step) */
 } Physics;
@@ -60,7 +67,7 @@ double drag_response_time(const Scene *s, double d, double rho, double speed);
 /* The drag laws, as a relaxation rate (1/s) at relative speed |u| (m/s). Cd = 24/Re (1 + 0.15
  * Re^0.687) is written times Re/24 so that Re = 0 needs no division. With unit mass constants
  * (stokes = 3 pi mu d, quad = rho_f A / 2) the same function gives the drag factor F/|u|. */
-static inline double drag_rate(int law, double cd, double stokes_rate, double quad_rate,
+HOT_INLINE double drag_rate(int law, double cd, double stokes_rate, double quad_rate,
                                double re_per_speed, double speed)
 {
     switch (law) {
@@ -68,38 +75,39 @@ static inline double drag_rate(int law, double cd, double stokes_rate, double qu
     case DRAG_CONSTANT: return quad_rate * cd * speed;
     case DRAG_SCHILLER_NAUMANN: {
         double re = re_per_speed * speed;
-        return re < 1000.0 ? stokes_rate * (1.0 + 0.15 * fast_power(&re_power_0687, re))
-                           : quad_rate * 0.44 * speed;
+        double viscous = stokes_rate * (1.0 + 0.15 * fast_power(re, 0.687));
+        return blend(re < 1000.0, viscous, quad_rate * 0.44 * speed);
     }
     default: return 0.0;
     }
 }
 
-/* The evaluator: acceleration parts of grain i at height z with velocity (vx, vy, vz). */
-static inline Accel forces_eval(const Physics *ph, const Grains *g, size_t i, double z, double vx,
-                                double vy, double vz)
+/* The evaluator: acceleration parts of a grain with force constants in slot c (see grains.h)
+ * at height z with velocity (vx, vy, vz), under the force law `law`. */
+HOT_INLINE Accel forces_eval(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+                                double z, double vx, double vy, double vz)
 {
-    const size_t c = i & g->constants_mask; /* grain i's constants (all in slot 0 if alike) */
+    const bool fluid = law.profile != PROFILE_STILL;
     Accel a = {0.0, 0.0, 0.0, 0.0, g->body_az[c]};
-    if (ph->need_fluid) a.ufx = fluid_u(&ph->fluid, z);
-    if (ph->drag != DRAG_NONE) {
+    if (fluid) a.ufx = fluid_u(&ph->fluid, law.profile, z);
+    if (law.drag != DRAG_NONE) {
         double ux = a.ufx - vx;
         double speed = sqrt(ux * ux + vy * vy + vz * vz);
-        a.rate = drag_rate(ph->drag, ph->drag_coefficient, g->stokes_rate[c], g->quad_rate[c],
+        a.rate = drag_rate(law.drag, ph->drag_coefficient, g->stokes_rate[c], g->quad_rate[c],
                            g->re_per_speed[c], speed);
     }
-    if (ph->need_lift || ph->magnus) {
+    if (law.lift || law.magnus) {
         /* the flow at the grain's top and bottom: shear lift, and the fluid's own rotation
          * (1/2 du/dz about y) that the Magnus force takes the spin relative to */
         double r = g->radius[c];
-        double u_top = ph->need_fluid ? fluid_u(&ph->fluid, z + r) : 0.0;
-        double u_bot = ph->need_fluid ? fluid_u(&ph->fluid, z - r) : 0.0;
-        if (ph->need_lift) {
+        double u_top = fluid ? fluid_u(&ph->fluid, law.profile, z + r) : 0.0;
+        double u_bot = fluid ? fluid_u(&ph->fluid, law.profile, z - r) : 0.0;
+        if (law.lift) {
             double du_top = u_top - vx, du_bot = u_bot - vx;
             a.az += g->lift_factor[c] * (du_top * du_top - du_bot * du_bot);
         }
-        if (ph->magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
-            double decay = ph->spin_decay ? exp(-g->spin_rate[c] * ph->time) : 1.0;
+        if (law.magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
+            double decay = law.spin_decay ? fast_exp(-g->spin_rate[c] * ph->time) : 1.0;
             double k = g->magnus_factor[c];
             double wx = ph->spin[0] * decay, wz = ph->spin[2] * decay;
             double wy = ph->spin[1] * decay - 0.25 * (u_top - u_bot) / r;

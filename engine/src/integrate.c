@@ -9,10 +9,18 @@
  *              dv/dt = rate (u_f - v) + a_other with rate, u_f and a_other taken at the
  *              predicted mid-step state. Exact for Stokes drag in a uniform or still fluid and
  *              stable at any dt, since each step multiplies the velocity error by exp(-rate dt).
+ *
+ * The loop around them works on blocks of grains that fit the first-level cache, in three
+ * passes: the integrator over the whole block (no branches: the compiler makes it vector code),
+ * then the rare bed, lid and periodic-wrap corrections for the grains flagged, then the checks
+ * (fastest grain, farthest move). The common sediment force law is compiled with its switches
+ * as constants (sediment_kernels); every other scene runs the same code reading them at run
+ * time.
  */
 #include "integrate.h"
 
 #include <math.h>
+#include <string.h>
 
 #include "bed.h"
 #include "scene_init.h"
@@ -35,8 +43,6 @@ void stepper_init(Stepper *st, const Scene *s)
     st->bed_spacing_x = s->domain_size[0] / fmax(1.0, nearbyint(s->domain_size[0] / st->bed_grain_diameter));
     st->bed_spacing_y = s->domain_size[1] / fmax(1.0, nearbyint(s->domain_size[1] / st->bed_grain_diameter));
     st->counters = (ForceCounters){0, 0, 0};
-    st->built_x = st->built_y = st->built_z = NULL;
-    st->built_lo = 0;
 }
 
 int integrator_stages(int integrator)
@@ -52,34 +58,52 @@ int integrator_stages(int integrator)
 }
 
 /* Acceleration from its parts at velocity v. */
-static inline void total_accel(const Accel *A, const double v[3], double a[3])
+HOT_INLINE void total_accel(const Accel *A, const double v[3], double a[3])
 {
     a[0] = A->rate * (A->ufx - v[0]) + A->ax;
     a[1] = -A->rate * v[1] + A->ay;
     a[2] = -A->rate * v[2] + A->az;
 }
 
-static inline void accel_at(const Physics *ph, const Grains *g, size_t i, const double x[3],
-                            const double v[3], double a[3])
+HOT_INLINE void accel_at(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+                            const double x[3], const double v[3], double a[3])
 {
-    Accel A = forces_eval(ph, g, i, x[2], v[0], v[1], v[2]);
+    Accel A = forces_eval(ph, law, g, c, x[2], v[0], v[1], v[2]);
     total_accel(&A, v, a);
 }
 
-/* phi1(h) = (1 - e^-h)/h and phi2(h) = (e^-h - 1 + h)/h^2, with series near h = 0. */
-static inline double phi1(double h)
+/* 1/k! for k = 0..16 */
+static const double inverse_factorial[17] = {
+    1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0,
+    1.0 / 40320.0, 1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
+    1.0 / 6227020800.0, 1.0 / 87178291200.0, 1.0 / 1307674368000.0, 1.0 / 20922789888000.0};
+
+/* sum_{k=0..14} (-h)^k / (k + m)!, by Horner's rule from the highest term */
+HOT_INLINE double phi_series(double h, int m)
 {
-    return h < 1e-2 ? 1.0 - h * (0.5 - h * (1.0 / 6.0 - h * (1.0 / 24.0 - h / 120.0)))
-                    : -expm1(-h) / h;
+    double series = inverse_factorial[14 + m];
+    _Pragma("GCC unroll 14") for (int k = 13; k >= 0; k--)
+        series = MUL_ADD(series, -h, inverse_factorial[k + m]);
+    return series;
 }
-static inline double phi2(double h)
+
+/* phi1(h) = (1 - e^-h)/h and phi2(h) = (e^-h - 1 + h)/h^2: their series below h = 1/2 (where
+ * the closed forms cancel), the closed forms above; both are computed and one is selected so
+ * that the loop has no branch. Truncation of the series at h = 1/2 is below 1e-16. */
+HOT_INLINE double phi1(double h)
 {
-    return h < 1e-2 ? 0.5 - h * (1.0 / 6.0 - h * (1.0 / 24.0 - h * (1.0 / 120.0 - h / 720.0)))
-                    : (h + expm1(-h)) / (h * h);
+    double closed = (1.0 - fast_exp(-h)) / (h > 0.5 ? h : 1.0);
+    return blend(h > 0.5, closed, phi_series(h, 1));
+}
+HOT_INLINE double phi2(double h)
+{
+    double hh = h > 0.5 ? h : 1.0;
+    double closed = (h + fast_exp(-h) - 1.0) / (hh * hh);
+    return blend(h > 0.5, closed, phi_series(h, 2));
 }
 
 /* One exponential step of length tau from (x, v) with the coefficients of A frozen. */
-static inline void exp_step(const Accel *A, const double x[3], const double v[3], double tau,
+HOT_INLINE void exp_step(const Accel *A, const double x[3], const double v[3], double tau,
                             double x1[3], double v1[3])
 {
     double a[3];
@@ -92,19 +116,22 @@ static inline void exp_step(const Accel *A, const double x[3], const double v[3]
     }
 }
 
-static inline void step_grain(const Stepper *st, const Grains *g, size_t i, double x[3], double v[3])
+/* One step of the integrator for a grain with force constants in slot c. */
+HOT_INLINE void
+step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Grains *g, size_t c,
+           double x[3], double v[3])
 {
     const Physics *ph = &st->physics;
     const double dt = st->dt;
     double a[3];
-    switch (st->integrator) {
+    switch (integrator) {
     case INT_EULER:
-        accel_at(ph, g, i, x, v, a);
+        accel_at(ph, law, g, c, x, v, a);
         for (int k = 0; k < 3; k++) x[k] += v[k] * dt, v[k] += a[k] * dt;
         break;
     case INT_NSV: {
-        accel_at(ph, g, i, x, v, a);
-        double half = st->nsv_half_term ? 0.5 * dt * dt : 0.0;
+        accel_at(ph, law, g, c, x, v, a);
+        const double half = st->nsv_half_term * (0.5 * dt * dt); /* no select in the loop */
         for (int k = 0; k < 3; k++) {
             v[k] += a[k] * dt;
             x[k] += v[k] * dt + a[k] * half;
@@ -113,25 +140,25 @@ static inline void step_grain(const Stepper *st, const Grains *g, size_t i, doub
     }
     case INT_VERLET: {
         double vh[3], vp[3], a1[3];
-        accel_at(ph, g, i, x, v, a);
+        accel_at(ph, law, g, c, x, v, a);
         for (int k = 0; k < 3; k++) {
             vh[k] = v[k] + 0.5 * dt * a[k];
             x[k] += vh[k] * dt;
             vp[k] = v[k] + dt * a[k];
         }
-        accel_at(ph, g, i, x, vp, a1);
+        accel_at(ph, law, g, c, x, vp, a1);
         for (int k = 0; k < 3; k++) v[k] = vh[k] + 0.5 * dt * a1[k];
         break;
     }
     case INT_RK4: {
         double k1[3], k2[3], k3[3], k4[3], xs[3], v2[3], v3[3], v4[3];
-        accel_at(ph, g, i, x, v, k1);
+        accel_at(ph, law, g, c, x, v, k1);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + 0.5 * dt * v[k], v2[k] = v[k] + 0.5 * dt * k1[k];
-        accel_at(ph, g, i, xs, v2, k2);
+        accel_at(ph, law, g, c, xs, v2, k2);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + 0.5 * dt * v2[k], v3[k] = v[k] + 0.5 * dt * k2[k];
-        accel_at(ph, g, i, xs, v3, k3);
+        accel_at(ph, law, g, c, xs, v3, k3);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + dt * v3[k], v4[k] = v[k] + dt * k3[k];
-        accel_at(ph, g, i, xs, v4, k4);
+        accel_at(ph, law, g, c, xs, v4, k4);
         for (int k = 0; k < 3; k++) {
             x[k] += dt / 6.0 * (v[k] + 2.0 * v2[k] + 2.0 * v3[k] + v4[k]);
             v[k] += dt / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
@@ -140,28 +167,38 @@ static inline void step_grain(const Stepper *st, const Grains *g, size_t i, doub
     }
     case INT_EXPONENTIAL: {
         double xh[3], vh[3];
-        Accel A0 = forces_eval(ph, g, i, x[2], v[0], v[1], v[2]);
+        Accel A0 = forces_eval(ph, law, g, c, x[2], v[0], v[1], v[2]);
         exp_step(&A0, x, v, 0.5 * dt, xh, vh);
-        Accel Ah = forces_eval(ph, g, i, xh[2], vh[0], vh[1], vh[2]);
+        Accel Ah = forces_eval(ph, law, g, c, xh[2], vh[0], vh[1], vh[2]);
         exp_step(&Ah, x, v, dt, x, v);
         break;
     }
     }
 }
 
-AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
+enum { BLOCK = 256 };
+
+/* What the first pass keeps of a block for the other two: the state at the start of the step
+ * (after the kicks) and which grains need a bed, lid or wrap correction. */
+typedef struct Block {
+    double x0[BLOCK], y0[BLOCK], z0[BLOCK], vz0[BLOCK];
+    double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* during pass 1 */
+    int64_t flagged[BLOCK]; /* as wide as a double, so that pass 1 stays vector code */
+} Block;
+
+static const double no_kicks[BLOCK];
+
+/* Pass 2: bed, lid and periodic wrap for the flagged grains. */
+static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, const Block *b)
 {
-    long first_bad = -1;
-    double fastest2 = 0.0, farthest2 = 0.0;
-    const double max_speed2 = st->max_speed * st->max_speed;
     for (size_t i = lo; i < hi; i++) {
+        const size_t j = i - lo;
+        if (!b->flagged[j]) continue;
         double x[3] = {g->x[i], g->y[i], g->z[i]};
         double v[3] = {g->vx[i], g->vy[i], g->vz[i]};
-        const double z_start = x[2], vz_start = v[2];
         const double radius = g->radius[i & g->constants_mask];
-        step_grain(st, g, i, x, v);
         if (st->bed_kind != BED_NONE) /* the rough bed's grains rest on a flat floor */
-            bed_flat_contact(z_start, vz_start, x, v, st->dt, radius, st->bed_restitution,
+            bed_flat_contact(b->z0[j], b->vz0[j], x, v, st->dt, radius, st->bed_restitution,
                              st->bed_tangential_restitution);
         if (st->bed_kind == BED_ROUGH)
             bed_rough_contact(x, v, radius, st->bed_grain_diameter, st->bed_spacing_x,
@@ -171,25 +208,154 @@ AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
         wrap_periodic(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];
         g->vx[i] = v[0], g->vy[i] = v[1], g->vz[i] = v[2];
-        double speed2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        /* NaN fails every comparison, so `!(speed2 <= max)` also catches non-finite states. */
-        if (first_bad < 0 && !(speed2 <= max_speed2 && isfinite(x[0] + x[1] + x[2])))
-            first_bad = (long)i;
-        if (speed2 > fastest2) fastest2 = speed2;
-        if (st->built_x) {
-            size_t k = i - st->built_lo;
-            double dx = nearest_image(x[0] - st->built_x[k], st->length_x);
-            double dy = nearest_image(x[1] - st->built_y[k], st->length_y);
-            double dz = x[2] - st->built_z[k];
-            double d2 = dx * dx + dy * dy + dz * dz;
-            if (d2 > farthest2) farthest2 = d2;
-        }
     }
+}
+
+/* Pass 3: the fastest grain and the farthest move. Squares of non-negative doubles order like
+ * their bit patterns, and NaN's pattern lies above infinity's, so one integer maximum finds the
+ * fastest grain and any non-finite state at once. */
+static AdvanceResult check_block(const Stepper *st, const Grains *g, size_t lo, size_t hi,
+                                 const Block *b)
+{
+    uint64_t fastest = 0, farthest = 0;
+    for (size_t i = lo; i < hi; i++) {
+        const size_t j = i - lo;
+        double speed2 = g->vx[i] * g->vx[i] + g->vy[i] * g->vy[i] + g->vz[i] * g->vz[i];
+        double dx = nearest_image(g->x[i] - b->x0[j], st->length_x);
+        double dy = nearest_image(g->y[i] - b->y0[j], st->length_y);
+        double dz = g->z[i] - b->z0[j];
+        uint64_t s = fastmath_double_to_bits(speed2);
+        uint64_t d = fastmath_double_to_bits(dx * dx + dy * dy + dz * dz);
+        fastest = s > fastest ? s : fastest;
+        farthest = d > farthest ? d : farthest;
+    }
+    AdvanceResult res = {-1, sqrt(fastmath_bits_to_double(fastest)),
+                         sqrt(fastmath_bits_to_double(farthest))};
+    const double max_speed2 = st->max_speed * st->max_speed;
+    if (fastest > fastmath_double_to_bits(max_speed2) ||
+        farthest >= fastmath_double_to_bits(INFINITY))
+        for (size_t i = lo; i < hi; i++) {
+            double speed2 = g->vx[i] * g->vx[i] + g->vy[i] * g->vy[i] + g->vz[i] * g->vz[i];
+            /* NaN fails every comparison, so `!(speed2 <= max)` also catches NaN */
+            if (!(speed2 <= max_speed2 && isfinite(g->x[i] + g->y[i] + g->z[i]))) {
+                res.first_bad = (long)i;
+                break;
+            }
+        }
+    return res;
+}
+
+/* Advances grains lo..hi-1 (at most BLOCK of them) in the three passes. */
+HOT_INLINE AdvanceResult
+advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, const double *kx,
+              const double *ky, const double *kz, const int integrator, const ForceLaw law,
+              const bool alike)
+{
+    /* local copies: the compiler then knows that the stores below leave them unchanged */
+    const Stepper local_stepper = *stepper, *st = &local_stepper;
+    const Grains local_grains = *grains, *g = &local_grains;
+    double *restrict X = g->x, *restrict Y = g->y, *restrict Z = g->z;
+    double *restrict VX = g->vx, *restrict VY = g->vy, *restrict VZ = g->vz;
+    const double bed_zone = st->bed_kind == BED_NONE   ? -INFINITY
+                            : st->bed_kind == BED_ROUGH ? st->bed_grain_diameter : 0.0;
+    const double top = st->top, lx = st->wrap_x ? st->length_x : INFINITY, ly = st->length_y;
+    const double left = st->wrap_x ? 0.0 : -INFINITY;
+    Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
+    /* pass 1: kicks and the integrator, into the block's own arrays (the compiler then knows
+     * the stores leave the grains' constants and the log table alone), copied back after */
+    const size_t n = hi - lo;
+    for (size_t j = 0; j < n; j++) {
+        const size_t c = alike ? 0 : lo + j;
+        double x[3] = {X[lo + j], Y[lo + j], Z[lo + j]};
+        double v[3] = {VX[lo + j] + kx[j], VY[lo + j] + ky[j], VZ[lo + j] + kz[j]};
+        b->x0[j] = x[0], b->y0[j] = x[1], b->z0[j] = x[2], b->vz0[j] = v[2];
+        step_grain(st, integrator, law, g, c, x, v);
+        b->x[j] = x[0], b->y[j] = x[1], b->z[j] = x[2];
+        b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
+        const double r = g->radius[c];
+        b->flagged[j] = (x[2] < r + bed_zone) | (x[2] + r > top) | (x[0] < left) | (x[0] >= lx) |
+                        (x[1] < 0.0) | (x[1] >= ly);
+    }
+    const size_t bytes = n * sizeof(double);
+    memcpy(X + lo, b->x, bytes), memcpy(Y + lo, b->y, bytes), memcpy(Z + lo, b->z, bytes);
+    memcpy(VX + lo, b->vx, bytes), memcpy(VY + lo, b->vy, bytes), memcpy(VZ + lo, b->vz, bytes);
+    correct_block(stepper, grains, lo, hi, b);
+    return check_block(stepper, grains, lo, hi, b);
+}
+
+typedef AdvanceResult (*AdvanceBlock)(const Stepper *, Grains *, size_t, size_t, const double *,
+                                      const double *, const double *);
+
+/* Any scene: the force law's switches and the integrator read at run time. */
+static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t hi,
+                                 const double *kx, const double *ky, const double *kz)
+{
+    return advance_block(st, g, lo, hi, kx, ky, kz, st->integrator, st->physics.law,
+                         g->constants_mask == 0);
+}
+
+/* The sediment scene (log-law flow, Schiller-Naumann drag, shear lift, no Magnus force), one
+ * kernel per integrator and per grain population (alike grains read their constants once). */
+static const ForceLaw sediment_law = {PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, false, false};
+#define SEDIMENT_KERNEL(name, integrator, alike)                                                 \
+    static AdvanceResult name(const Stepper *st, Grains *g, size_t lo, size_t hi,                \
+                              const double *kx, const double *ky, const double *kz)              \
+    {                                                                                            \
+        return advance_block(st, g, lo, hi, kx, ky, kz, integrator, sediment_law, alike);       \
+    }
+SEDIMENT_KERNEL(sediment_euler_alike, INT_EULER, true)
+SEDIMENT_KERNEL(sediment_euler_mixed, INT_EULER, false)
+SEDIMENT_KERNEL(sediment_nsv_alike, INT_NSV, true)
+SEDIMENT_KERNEL(sediment_nsv_mixed, INT_NSV, false)
+SEDIMENT_KERNEL(sediment_verlet_alike, INT_VERLET, true)
+SEDIMENT_KERNEL(sediment_verlet_mixed, INT_VERLET, false)
+SEDIMENT_KERNEL(sediment_rk4_alike, INT_RK4, true)
+SEDIMENT_KERNEL(sediment_rk4_mixed, INT_RK4, false)
+SEDIMENT_KERNEL(sediment_exponential_alike, INT_EXPONENTIAL, true)
+SEDIMENT_KERNEL(sediment_exponential_mixed, INT_EXPONENTIAL, false)
+
+static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
+{
+    const ForceLaw *law = &st->physics.law;
+    if (law->profile != sediment_law.profile || law->drag != sediment_law.drag ||
+        law->lift != sediment_law.lift || law->magnus != sediment_law.magnus)
+        return advance_any;
+    const bool alike = g->constants_mask == 0;
+    switch (st->integrator) {
+    case INT_EULER: return alike ? sediment_euler_alike : sediment_euler_mixed;
+    case INT_NSV: return alike ? sediment_nsv_alike : sediment_nsv_mixed;
+    case INT_VERLET: return alike ? sediment_verlet_alike : sediment_verlet_mixed;
+    case INT_RK4: return alike ? sediment_rk4_alike : sediment_rk4_mixed;
+    case INT_EXPONENTIAL: return alike ? sediment_exponential_alike : sediment_exponential_mixed;
+    }
+    return advance_any;
+}
+
+void advance_merge(AdvanceResult *into, AdvanceResult part)
+{
+    if (into->first_bad < 0) into->first_bad = part.first_bad;
+    if (part.max_speed > into->max_speed) into->max_speed = part.max_speed;
+    if (part.max_step > into->max_step) into->max_step = part.max_step;
+}
+
+AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi, const Kicks *kicks)
+{
+    AdvanceResult res = {-1, 0.0, 0.0};
+    const AdvanceBlock advance = choose_kernel(st, g);
+    for (size_t start = lo; start < hi; start += BLOCK) {
+        size_t end = hi - start > BLOCK ? start + BLOCK : hi;
+        const double *kx = kicks ? kicks->x + (start - lo) : no_kicks;
+        const double *ky = kicks ? kicks->y + (start - lo) : no_kicks;
+        const double *kz = kicks ? kicks->z + (start - lo) : no_kicks;
+        advance_merge(&res, advance(st, g, start, end, kx, ky, kz));
+    }
+    const ForceLaw *law = &st->physics.law;
+    const bool fluid = law->profile != PROFILE_STILL;
     uint64_t evals = (uint64_t)(hi - lo) * (uint64_t)integrator_stages(st->integrator);
     st->counters.force_evaluations += evals;
-    if (st->physics.need_fluid) st->counters.fluid_evaluations += evals;
-    if (st->physics.need_lift) st->counters.lift_evaluations += evals;
-    if (st->physics.need_fluid && (st->physics.need_lift || st->physics.magnus))
+    if (fluid) st->counters.fluid_evaluations += evals;
+    if (law->lift) st->counters.lift_evaluations += evals;
+    if (fluid && (law->lift || law->magnus))
         st->counters.fluid_evaluations += 2 * evals; /* at the grain's top and bottom */
-    return (AdvanceResult){first_bad, sqrt(fastest2), sqrt(farthest2)};
+    return res;
 }

@@ -22,10 +22,6 @@ typedef struct Stepper {
     double top;              /* m: height of the lid, or INFINITY when open */
     double bed_grain_diameter, bed_spacing_x, bed_spacing_y; /* rough bed, m */
     double max_speed;        /* m/s */
-    /* where the grains lo.. stood when the neighbour list was built (NULL: no list), so that
-     * the advance also measures how far they have moved since */
-    const double *built_x, *built_y, *built_z;
-    size_t built_lo;
     ForceCounters counters;
 } Stepper;
 
@@ -38,10 +34,19 @@ typedef struct AdvanceResult {
     long first_bad;          /* first grain whose new state is not finite or faster than
                                 max_speed (a numerical blow-up), or -1 */
     double max_speed;        /* m/s, fastest grain after the step */
-    double max_displacement; /* m, farthest any grain is from where the list saw it */
+    double max_step;         /* m, farthest any grain moved in this step */
 } AdvanceResult;
 
-/* Advances grains lo..hi-1 by one time step: integrator, bed and lid contacts, periodic wrap. */
-AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi);
+/* Velocity changes (m/s) from this step's collisions, applied at its start: grain i's is
+ * x[i - lo], y[i - lo], z[i - lo] in a call of advance_grains(.., lo, hi, ..). */
+typedef struct Kicks {
+    const double *x, *y, *z;
+} Kicks;
+
+/* Advances grains lo..hi-1 by one time step: the collision kicks (NULL: none), integrator,
+ * bed and lid contacts, periodic wrap. */
+AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi, const Kicks *kicks);
+/* Merges the result of a later range of grains into `into`. */
+void advance_merge(AdvanceResult *into, AdvanceResult part);
 
 #endif

@@ -94,12 +94,12 @@ static cJSON *physics_summary(const Scene *s, const Stepper *st)
     cJSON *p = cJSON_CreateObject();
     cJSON_AddBoolToObject(p, "gravity", s->gravity > 0.0);
     cJSON_AddBoolToObject(p, "buoyancy", s->gravity > 0.0 && s->buoyancy && s->fluid_density > 0.0);
-    cJSON_AddStringToObject(p, "drag", choice_name("forces.drag", ph->drag));
-    cJSON_AddBoolToObject(p, "lift", ph->need_lift);
+    cJSON_AddStringToObject(p, "drag", choice_name("forces.drag", ph->law.drag));
+    cJSON_AddBoolToObject(p, "lift", ph->law.lift);
     cJSON_AddBoolToObject(p, "added_mass", s->added_mass);
-    cJSON_AddBoolToObject(p, "magnus", ph->magnus);
+    cJSON_AddBoolToObject(p, "magnus", ph->law.magnus);
     cJSON_AddStringToObject(p, "fluid_profile",
-                            ph->need_fluid ? choice_name("fluid.profile", s->profile) : "still");
+                            ph->law.profile != PROFILE_STILL ? choice_name("fluid.profile", s->profile) : "still");
     cJSON_AddStringToObject(p, "bed", choice_name("bed.kind", s->bed_kind));
     cJSON_AddStringToObject(p, "collisions", s->count > 1 ? choice_name("collisions.model", s->collision_model) : "none");
     cJSON_AddStringToObject(p, "collision_search", s->count > 1 && s->collision_model != COLLIDE_NONE
@@ -261,7 +261,40 @@ static void exchange(Run *r, bool regroup_due)
     }
 }
 
-/* The time step, phase by phase: collisions (from the state at the start of the step), the
+/* Collisions and the advance of grains lo..hi-1, interleaved chunk by chunk: a chunk is
+ * advanced as soon as every grain that has it as a partner has its kick (collider span), so
+ * that the grains' data is read from memory once per step and the collisions still see the
+ * state at the start of the step. */
+static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_lo, double x_hi)
+{
+    Grains *g = &r->grains;
+    Collider *c = &r->collider;
+    if (c->model == COLLIDE_NONE) {
+        double t0 = wall_now();
+        AdvanceResult res = advance_grains(&r->stepper, g, lo, hi, NULL);
+        timer_add(T_ADVANCE, t0);
+        return res;
+    }
+    double t0 = wall_now();
+    collider_begin_step(c, g, lo, hi, x_lo, x_hi);
+    timer_add(T_COLLIDE, t0);
+    AdvanceResult res = {-1, 0.0, 0.0};
+    size_t collided = lo;
+    for (size_t start = lo; start < hi; start += KICK_CHUNK) {
+        size_t end = hi - start > KICK_CHUNK ? start + KICK_CHUNK : hi;
+        size_t needed = hi - end > c->span ? end + c->span : hi;
+        double t1 = wall_now();
+        if (needed > collided) collide_range(c, g, collided, needed), collided = needed;
+        double t2 = wall_now();
+        timer_seconds[T_COLLIDE] += t2 - t1;
+        Kicks kicks = collider_kicks(c, start);
+        advance_merge(&res, advance_grains(&r->stepper, g, start, end, &kicks));
+        timer_add(T_ADVANCE, t2);
+    }
+    return res;
+}
+
+/* The time step, phase by phase: collisions (from the state at the start of the step) and the
  * advance of each grain, the checks, the exchange between ranks, the output. Returns an exit
  * code. */
 static int run_steps(Run *r)
@@ -270,30 +303,19 @@ static int run_steps(Run *r)
     double x_lo, x_hi;
     cell_range(r, &x_lo, &x_hi);
     const bool collide = r->collider.model != COLLIDE_NONE;
+    double moved = 0.0; /* m: bound on how far any grain moved since the grains were regrouped */
     if (write_frame(r, 0) != 0) return EXIT_OUTPUT;
     if (collide) regroup(r);
     for (long step = 1; step <= r->steps; step++) {
         size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
-        double t0 = wall_now();
-        if (collide) {
-            const Collider *c = &r->collider;
-            collide_grains(&r->collider, g, lo, hi, x_lo, x_hi);
-            bool listed = c->search == SEARCH_CELLS && c->list_valid;
-            r->stepper.built_x = listed ? c->x_built : NULL;
-            r->stepper.built_y = c->y_built, r->stepper.built_z = c->z_built;
-            r->stepper.built_lo = c->list_lo;
-            timer_add(T_COLLIDE, t0);
-            t0 = wall_now();
-        }
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
-        AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
-        double now = wall_now();
-        timer_seconds[T_ADVANCE] += now - t0;
+        AdvanceResult res = collide_and_advance(r, lo, hi, x_lo, x_hi);
 
-        /* checks, in one reduction: the fastest grain, the first blown-up id, and how far a
-         * grain moved since the neighbour list was built */
+        /* checks, in one reduction: the fastest grain, the first blown-up id, and the farthest
+         * move of this step (their sum over steps bounds every grain's move since the regroup) */
+        double now = wall_now();
         double check[3] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
-                           res.max_displacement};
+                           res.max_step};
         if (par_size() > 1) {
             par_max_doubles(check, 3);
             timer_add(T_TRANSFER, now);
@@ -308,7 +330,10 @@ static int run_steps(Run *r)
             if (par_rank() == 0) report_fast_collisions(r, step, check[0]);
             return EXIT_BLOWUP;
         }
-        exchange(r, check[2] > 0.5 * r->collider.skin);
+        moved += check[2];
+        bool regroup_due = moved > 0.5 * r->collider.skin;
+        if (regroup_due) moved = 0.0;
+        exchange(r, regroup_due);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;
         progress(r, step);
