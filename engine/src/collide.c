@@ -34,9 +34,8 @@ void collider_free(Collider *c)
     free(c->cell_start);
     free(c->cell_of);
     free(c->sorted);
-    free(c->dvx);
-    free(c->dvy);
-    free(c->dvz);
+    free(c->kick_grain);
+    free(c->kick);
     free(c->list);
     free(c->list_owner);
     free(c->gap);
@@ -200,75 +199,80 @@ static int add_contact(const Collider *c, const Grains *g, size_t i, size_t j, C
     return n + 1;
 }
 
+/* Adds to grain i's list every grain among sorted[p_begin..p_end) within contact distance plus
+ * the skin. */
+static void list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
+                            size_t *used)
+{
+    const size_t mask = g->constants_mask;
+    const double xi = g->x[i], yi = g->y[i], zi = g->z[i], ri = g->radius[i & mask] + c->skin;
+    for (long p = p_begin; p < p_end; p++) {
+        size_t j = c->sorted[p];
+        double dx = g->x[j] - xi, dy = nearest_image(g->y[j] - yi, c->length[1]), dz = g->z[j] - zi;
+        if (c->periodic_x) dx = nearest_image(dx, c->length[0]);
+        double range = ri + g->radius[j & mask];
+        if (dx * dx + dy * dy + dz * dz >= range * range || j == i) continue;
+        if (*used == c->list_capacity) {
+            c->list_capacity = 2 * c->list_capacity + 1024;
+            c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
+            c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
+            if (!c->list || !c->list_owner) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+        }
+        c->list_owner[*used] = (uint32_t)i;
+        c->list[(*used)++] = (uint32_t)j;
+    }
+}
+
 /* The neighbour list: for each grain of [lo, hi), every grain within contact distance plus the
- * skin, found with the cells. Valid until some grain has moved half a skin. */
+ * skin, found with the cells. Valid until some grain has moved half a skin. Along the axis that
+ * varies fastest, neighbouring cells are neighbours in memory, so their grains are scanned as one
+ * run where the offsets do not wrap round. */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     build_cells(c, g, x_lo, x_hi);
     size_t own = hi - lo, used = 0;
-    size_t span = 0;
     if (own + 1 > c->list_rows) {
         free(c->list_start);
         c->list_rows = own + 1;
         c->list_start = malloc(c->list_rows * sizeof *c->list_start);
         if (!c->list_start) die(EXIT_INTERNAL, "out of memory for the neighbour list");
     }
+    const bool periodic[3] = {c->periodic_x, true, false};
+    const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
+    const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
     for (size_t i = lo; i < hi; i++) {
         c->list_start[i - lo] = used;
         long at[3], off[3][3];
         int count[3];
         cell_of_grain(c, g, i, x_lo, at);
-        count[0] = axis_offsets(c->ncell[0], at[0], c->periodic_x, off[0]);
-        count[1] = axis_offsets(c->ncell[1], at[1], true, off[1]);
-        count[2] = axis_offsets(c->ncell[2], at[2], false, off[2]);
-        for (int a = 0; a < count[2]; a++)
-            for (int b = 0; b < count[1]; b++)
-                for (int k = 0; k < count[0]; k++) {
-                    long cell = cell_index(c, off[0][k], off[1][b], off[2][a]);
-                    for (long p = c->cell_start[cell]; p < c->cell_start[cell + 1]; p++) {
-                        size_t j = c->sorted[p];
-                        if (j == i) continue;
-                        double dx = g->x[j] - g->x[i], dy = nearest_image(g->y[j] - g->y[i], c->length[1]);
-                        double dz = g->z[j] - g->z[i];
-                        if (c->periodic_x) dx = nearest_image(dx, c->length[0]);
-                        double range = g->radius[i] + g->radius[j] + c->skin;
-                        if (dx * dx + dy * dy + dz * dz >= range * range) continue;
-                        if (used == c->list_capacity) {
-                            c->list_capacity = 2 * c->list_capacity + 1024;
-                            c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
-                            c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
-                            if (!c->list || !c->list_owner)
-                                die(EXIT_INTERNAL, "out of memory for the neighbour list");
-                        }
-                        c->list_owner[used] = (uint32_t)i;
-                        c->list[used++] = (uint32_t)j;
-                        if (j >= lo && j < hi && (j > i ? j - i : i - j) > span)
-                            span = j > i ? j - i : i - j;
-                    }
+        for (int k = 0; k < 3; k++) count[k] = axis_offsets(c->ncell[k], at[k], periodic[k], off[k]);
+        bool run = true; /* the fast axis' offsets are consecutive */
+        for (int k = 1; k < count[fast]; k++) run = run && off[fast][k] == off[fast][k - 1] + 1;
+        for (int a = 0; a < count[slow]; a++)
+            for (int b = 0; b < count[mid]; b++) {
+                const long base = off[slow][a] * c->stride[slow] + off[mid][b] * c->stride[mid];
+                if (run) {
+                    list_candidates(c, g, i, c->cell_start[base + off[fast][0]],
+                                    c->cell_start[base + off[fast][count[fast] - 1] + 1], &used);
+                    continue;
                 }
+                for (int k = 0; k < count[fast]; k++) {
+                    const long cell = base + off[fast][k];
+                    list_candidates(c, g, i, c->cell_start[cell], c->cell_start[cell + 1], &used);
+                }
+            }
     }
     c->list_start[own] = used;
+    /* the span: the farthest apart two listed partners that are both advanced here lie */
+    size_t span = 0;
+    for (size_t p = 0; p < used; p++) {
+        const size_t i = c->list_owner[p], j = c->list[p];
+        if (j >= lo && j < hi && (j > i ? j - i : i - j) > span) span = j > i ? j - i : i - j;
+    }
     c->list_lo = lo, c->list_hi = hi;
     c->span = span;
     c->list_valid = true;
     c->rebuilds++;
-}
-
-/* Makes the kick ring hold at least `need` grains (a power of two, a multiple of a chunk). */
-static void reserve_ring(Collider *c, size_t need)
-{
-    size_t ring = KICK_CHUNK;
-    while (ring < need) ring *= 2;
-    if (ring <= c->dv_capacity) {
-        c->ring = ring;
-        return;
-    }
-    free(c->dvx), free(c->dvy), free(c->dvz);
-    c->dvx = malloc(ring * sizeof(double));
-    c->dvy = malloc(ring * sizeof(double));
-    c->dvz = malloc(ring * sizeof(double));
-    if (!c->dvx || !c->dvy || !c->dvz) die(EXIT_INTERNAL, "out of memory for collisions");
-    c->dv_capacity = c->ring = ring;
 }
 
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
@@ -277,10 +281,19 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
     if (c->search == SEARCH_CELLS) {
         if (!c->list_valid || c->list_lo != lo || c->list_hi != hi) build_list(c, g, lo, hi, x_lo, x_hi);
     } else c->span = hi - lo; /* all pairs: every grain is a partner of every other */
-    c->dv_lo = lo;
-    /* in flight: the chunk being advanced, the span after it, and the chunk being collided */
-    size_t need = c->span + 2 * KICK_CHUNK;
-    reserve_ring(c, need < hi - lo ? need : hi - lo);
+    c->kicks = c->kicks_applied = 0;
+}
+
+static void add_kick(Collider *c, size_t i, const double kick[3])
+{
+    if (c->kicks == c->kicks_capacity) {
+        c->kicks_capacity = 2 * c->kicks_capacity + 256;
+        c->kick_grain = realloc(c->kick_grain, c->kicks_capacity * sizeof *c->kick_grain);
+        c->kick = realloc(c->kick, c->kicks_capacity * sizeof *c->kick);
+        if (!c->kick_grain || !c->kick) die(EXIT_INTERNAL, "out of memory for collisions");
+    }
+    c->kick_grain[c->kicks] = i;
+    memcpy(c->kick[c->kicks++], kick, 3 * sizeof(double));
 }
 
 enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
@@ -325,18 +338,14 @@ static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
 
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
 {
-    const size_t lo = c->dv_lo, slot_mask = c->ring - 1;
+    const size_t lo = c->list_lo;
     long contacts = 0;
     double max_overlap = 0.0, kick[3];
-    for (size_t i = from; i < to; i++) { /* no contact: no kick */
-        const size_t slot = (i - lo) & slot_mask;
-        c->dvx[slot] = c->dvy[slot] = c->dvz[slot] = 0.0;
-    }
     if (c->search != SEARCH_CELLS) {
         for (size_t i = from; i < to; i++) {
-            contacts += grain_kick(c, g, i, NULL, 0, kick, &max_overlap);
-            const size_t slot = (i - lo) & slot_mask;
-            c->dvx[slot] = kick[0], c->dvy[slot] = kick[1], c->dvz[slot] = kick[2];
+            int n = grain_kick(c, g, i, NULL, 0, kick, &max_overlap);
+            if (n > 0) add_kick(c, i, kick);
+            contacts += n;
         }
     } else {
         /* touching pairs are rare: find them with the vector pass, then work out the kicks of
@@ -352,9 +361,9 @@ void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
                 const size_t i = c->list_owner[p];
                 if (!(c->gap[p - p0] < 0.0) || i == done_owner) continue;
                 const size_t start = c->list_start[i - lo], end = c->list_start[i - lo + 1];
-                contacts += grain_kick(c, g, i, c->list + start, end - start, kick, &max_overlap);
-                const size_t slot = (i - lo) & slot_mask;
-                c->dvx[slot] = kick[0], c->dvy[slot] = kick[1], c->dvz[slot] = kick[2];
+                int n = grain_kick(c, g, i, c->list + start, end - start, kick, &max_overlap);
+                if (n > 0) add_kick(c, i, kick);
+                contacts += n;
                 done_owner = i;
             }
         }
@@ -363,10 +372,15 @@ void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
     if (max_overlap > c->max_overlap_seen) c->max_overlap_seen = max_overlap;
 }
 
-Kicks collider_kicks(const Collider *c, size_t start)
+void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
 {
-    const size_t slot = (start - c->dv_lo) & (c->ring - 1);
-    return (Kicks){c->dvx + slot, c->dvy + slot, c->dvz + slot};
+    size_t k = c->kicks_applied;
+    for (; k < c->kicks && c->kick_grain[k] < end; k++) {
+        const size_t i = c->kick_grain[k];
+        if (i < start) continue;
+        g->vx[i] += c->kick[k][0], g->vy[i] += c->kick[k][1], g->vz[i] += c->kick[k][2];
+    }
+    c->kicks_applied = k;
 }
 
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)

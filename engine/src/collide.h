@@ -11,7 +11,6 @@
 #include <stdint.h>
 
 #include "grains.h"
-#include "integrate.h"
 #include "scene.h"
 
 typedef struct Collider {
@@ -29,13 +28,15 @@ typedef struct Collider {
      * slowest, so that neighbouring cells lie close together in memory. */
     long ncell[3], stride[3];
     double origin_x, cell_size[3];
-    size_t cells_capacity, grains_capacity, dv_capacity;
+    size_t cells_capacity, grains_capacity;
     long *cell_start, *cell_of;
     size_t *sorted;
-    /* the kicks (velocity changes, m/s) of grains lo..: grain i's in slot (i - lo) & (ring - 1),
-     * a ring that holds the grains from the oldest not yet advanced to the newest collided */
-    double *dvx, *dvy, *dvz;
-    size_t dv_lo, ring;
+    /* this step's kicks (velocity changes, m/s), only for the grains that touch another, in
+     * increasing grain order: grain kick_grain[k] gets kick[k]; the first kicks_applied of them
+     * have been added to the velocities */
+    size_t kicks, kicks_applied, kicks_capacity;
+    size_t *kick_grain;
+    double (*kick)[3];
     /* the neighbour list of grains list_lo..list_hi-1: entry p pairs grain list_owner[p] with
      * grain list[p]; grain i's entries are list_start[i - lo] .. list_start[i - lo + 1] - 1 */
     bool list_valid;
@@ -59,7 +60,7 @@ void collider_free(Collider *c);
 /* Shortest duration of a soft contact between the lightest grains, s (INFINITY if not soft). */
 double soft_contact_time(const Collider *c, double smallest_mass);
 
-/* Grains are advanced in chunks of this many (a power of two); see collider_kicks. */
+/* Grains are advanced in chunks of this many (sedsim.c). */
 enum { KICK_CHUNK = 512 };
 
 /* Prepares this step's collisions of grains lo..hi-1 (every grain held, own and halo copies,
@@ -68,11 +69,12 @@ enum { KICK_CHUNK = 512 };
  * when it is marked invalid or the range changes. */
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi);
-/* Computes the kicks of grains from..to-1 (within lo..hi) from the state at the start of the
- * step: none of their partners may have been advanced yet. */
+/* Computes the kicks of grains from..to-1 (within lo..hi, called in increasing order) from the
+ * state at the start of the step: none of their partners may have been advanced yet. */
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
-/* The kicks of grains start.. (start - lo a multiple of KICK_CHUNK), contiguous for one chunk. */
-Kicks collider_kicks(const Collider *c, size_t start);
+/* Adds the kicks of grains start..end-1 to their velocities; from then on no grain may need
+ * their state at the start of the step (every grain within the span after them is collided). */
+void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end);
 
 /* Stores the own grains in cell order, so that neighbours sit together in memory, and marks
  * the neighbour list invalid. Drops the halo copies (refresh them afterwards). */

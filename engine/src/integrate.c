@@ -10,10 +10,10 @@
  *              predicted mid-step state. Exact for Stokes drag in a uniform or still fluid and
  *              stable at any dt, since each step multiplies the velocity error by exp(-rate dt).
  *
- * The loop around them works on blocks of grains that fit the first-level cache, in three
- * passes: the integrator over the whole block (no branches: the compiler makes it vector code),
- * then the rare bed, lid and periodic-wrap corrections for the grains flagged, then the checks
- * (fastest grain, farthest move). The common sediment force law is compiled with its switches
+ * The loop around them works on blocks of grains that fit the first-level cache, in two
+ * passes: the integrator over the whole block with the checks (fastest grain, farthest move;
+ * no branches, so the compiler makes it vector code), then the rare bed, lid and periodic-wrap
+ * corrections for the grains flagged. The common sediment force law is compiled with its switches
  * as constants (sediment_kernels); every other scene runs the same code reading them at run
  * time.
  */
@@ -186,16 +186,33 @@ typedef struct Block {
     int64_t flagged[BLOCK]; /* as wide as a double, so that pass 1 stays vector code */
 } Block;
 
-static const double no_kicks[BLOCK];
+/* The fastest grain and the farthest move, as bit patterns: squares of non-negative doubles
+ * order like their bits, and NaN's pattern lies above infinity's, so one integer maximum finds
+ * the fastest grain and any non-finite state at once. */
+typedef struct Extremes {
+    uint64_t speed2, move2; /* m^2/s^2 and m^2 */
+} Extremes;
 
-/* Pass 2: bed, lid and periodic wrap for the flagged grains. */
-static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, const Block *b)
+HOT_INLINE void extremes_add(Extremes *e, const double x[3], const double x0[3], const double v[3])
+{
+    double dx = x[0] - x0[0], dy = x[1] - x0[1], dz = x[2] - x0[2];
+    uint64_t s = fastmath_double_to_bits(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    uint64_t d = fastmath_double_to_bits(dx * dx + dy * dy + dz * dz);
+    e->speed2 = s > e->speed2 ? s : e->speed2;
+    e->move2 = d > e->move2 ? d : e->move2;
+}
+
+/* Pass 2: bed, lid and periodic wrap for the flagged grains; their extremes after the
+ * corrections (pass 1 took them before, which can only be larger or equal). */
+static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, const Block *b,
+                          Extremes *e)
 {
     for (size_t i = lo; i < hi; i++) {
         const size_t j = i - lo;
         if (!b->flagged[j]) continue;
         double x[3] = {g->x[i], g->y[i], g->z[i]};
         double v[3] = {g->vx[i], g->vy[i], g->vz[i]};
+        const double x0[3] = {b->x0[j], b->y0[j], b->z0[j]};
         const double radius = g->radius[i & g->constants_mask];
         if (st->bed_kind != BED_NONE) /* the rough bed's grains rest on a flat floor */
             bed_flat_contact(b->z0[j], b->vz0[j], x, v, st->dt, radius, st->bed_restitution,
@@ -204,6 +221,7 @@ static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, co
             bed_rough_contact(x, v, radius, st->bed_grain_diameter, st->bed_spacing_x,
                               st->bed_spacing_y, st->bed_restitution);
         top_wall_contact(x, v, radius, st->top, st->bed_restitution);
+        extremes_add(e, x, x0, v);
         if (st->wrap_x) wrap_periodic(&x[0], &g->image_x[i], st->length_x);
         wrap_periodic(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];
@@ -211,29 +229,16 @@ static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, co
     }
 }
 
-/* Pass 3: the fastest grain and the farthest move. Squares of non-negative doubles order like
- * their bit patterns, and NaN's pattern lies above infinity's, so one integer maximum finds the
- * fastest grain and any non-finite state at once. */
-static AdvanceResult check_block(const Stepper *st, const Grains *g, size_t lo, size_t hi,
-                                 const Block *b)
+/* The block's result; only when its extremes pass the limits are the grains looked at one by
+ * one for the first bad one. */
+static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo, size_t hi,
+                                  Extremes e)
 {
-    uint64_t fastest = 0, farthest = 0;
-    for (size_t i = lo; i < hi; i++) {
-        const size_t j = i - lo;
-        double speed2 = g->vx[i] * g->vx[i] + g->vy[i] * g->vy[i] + g->vz[i] * g->vz[i];
-        double dx = nearest_image(g->x[i] - b->x0[j], st->length_x);
-        double dy = nearest_image(g->y[i] - b->y0[j], st->length_y);
-        double dz = g->z[i] - b->z0[j];
-        uint64_t s = fastmath_double_to_bits(speed2);
-        uint64_t d = fastmath_double_to_bits(dx * dx + dy * dy + dz * dz);
-        fastest = s > fastest ? s : fastest;
-        farthest = d > farthest ? d : farthest;
-    }
-    AdvanceResult res = {-1, sqrt(fastmath_bits_to_double(fastest)),
-                         sqrt(fastmath_bits_to_double(farthest))};
+    AdvanceResult res = {-1, sqrt(fastmath_bits_to_double(e.speed2)),
+                         sqrt(fastmath_bits_to_double(e.move2))};
     const double max_speed2 = st->max_speed * st->max_speed;
-    if (fastest > fastmath_double_to_bits(max_speed2) ||
-        farthest >= fastmath_double_to_bits(INFINITY))
+    if (e.speed2 > fastmath_double_to_bits(max_speed2) ||
+        e.move2 >= fastmath_double_to_bits(INFINITY))
         for (size_t i = lo; i < hi; i++) {
             double speed2 = g->vx[i] * g->vx[i] + g->vy[i] * g->vy[i] + g->vz[i] * g->vz[i];
             /* NaN fails every comparison, so `!(speed2 <= max)` also catches NaN */
@@ -245,11 +250,10 @@ static AdvanceResult check_block(const Stepper *st, const Grains *g, size_t lo, 
     return res;
 }
 
-/* Advances grains lo..hi-1 (at most BLOCK of them) in the three passes. */
+/* Advances grains lo..hi-1 (at most BLOCK of them): pass 1, then pass 2, then the result. */
 HOT_INLINE AdvanceResult
-advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, const double *kx,
-              const double *ky, const double *kz, const int integrator, const ForceLaw law,
-              const bool alike)
+advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, const int integrator,
+              const ForceLaw law, const bool alike)
 {
     /* local copies: the compiler then knows that the stores below leave them unchanged */
     const Stepper local_stepper = *stepper, *st = &local_stepper;
@@ -261,15 +265,18 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const double top = st->top, lx = st->wrap_x ? st->length_x : INFINITY, ly = st->length_y;
     const double left = st->wrap_x ? 0.0 : -INFINITY;
     Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
-    /* pass 1: kicks and the integrator, into the block's own arrays (the compiler then knows
+    /* pass 1: the integrator, into the block's own arrays (the compiler then knows
      * the stores leave the grains' constants and the log table alone), copied back after */
     const size_t n = hi - lo;
+    Extremes e = {0, 0};
     for (size_t j = 0; j < n; j++) {
         const size_t c = alike ? 0 : lo + j;
         double x[3] = {X[lo + j], Y[lo + j], Z[lo + j]};
-        double v[3] = {VX[lo + j] + kx[j], VY[lo + j] + ky[j], VZ[lo + j] + kz[j]};
+        double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
+        const double x0[3] = {x[0], x[1], x[2]};
         b->x0[j] = x[0], b->y0[j] = x[1], b->z0[j] = x[2], b->vz0[j] = v[2];
         step_grain(st, integrator, law, g, c, x, v);
+        extremes_add(&e, x, x0, v);
         b->x[j] = x[0], b->y[j] = x[1], b->z[j] = x[2];
         b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
         const double r = g->radius[c];
@@ -279,29 +286,25 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const size_t bytes = n * sizeof(double);
     memcpy(X + lo, b->x, bytes), memcpy(Y + lo, b->y, bytes), memcpy(Z + lo, b->z, bytes);
     memcpy(VX + lo, b->vx, bytes), memcpy(VY + lo, b->vy, bytes), memcpy(VZ + lo, b->vz, bytes);
-    correct_block(stepper, grains, lo, hi, b);
-    return check_block(stepper, grains, lo, hi, b);
+    correct_block(stepper, grains, lo, hi, b, &e);
+    return block_result(stepper, grains, lo, hi, e);
 }
 
-typedef AdvanceResult (*AdvanceBlock)(const Stepper *, Grains *, size_t, size_t, const double *,
-                                      const double *, const double *);
+typedef AdvanceResult (*AdvanceBlock)(const Stepper *, Grains *, size_t, size_t);
 
 /* Any scene: the force law's switches and the integrator read at run time. */
-static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t hi,
-                                 const double *kx, const double *ky, const double *kz)
+static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t hi)
 {
-    return advance_block(st, g, lo, hi, kx, ky, kz, st->integrator, st->physics.law,
-                         g->constants_mask == 0);
+    return advance_block(st, g, lo, hi, st->integrator, st->physics.law, g->constants_mask == 0);
 }
 
 /* The sediment scene (log-law flow, Schiller-Naumann drag, shear lift, no Magnus force), one
  * kernel per integrator and per grain population (alike grains read their constants once). */
 static const ForceLaw sediment_law = {PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, false, false};
 #define SEDIMENT_KERNEL(name, integrator, alike)                                                 \
-    static AdvanceResult name(const Stepper *st, Grains *g, size_t lo, size_t hi,                \
-                              const double *kx, const double *ky, const double *kz)              \
+    static AdvanceResult name(const Stepper *st, Grains *g, size_t lo, size_t hi)                \
     {                                                                                            \
-        return advance_block(st, g, lo, hi, kx, ky, kz, integrator, sediment_law, alike);       \
+        return advance_block(st, g, lo, hi, integrator, sediment_law, alike);                   \
     }
 SEDIMENT_KERNEL(sediment_euler_alike, INT_EULER, true)
 SEDIMENT_KERNEL(sediment_euler_mixed, INT_EULER, false)
@@ -338,16 +341,13 @@ void advance_merge(AdvanceResult *into, AdvanceResult part)
     if (part.max_step > into->max_step) into->max_step = part.max_step;
 }
 
-AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi, const Kicks *kicks)
+AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
     AdvanceResult res = {-1, 0.0, 0.0};
     const AdvanceBlock advance = choose_kernel(st, g);
     for (size_t start = lo; start < hi; start += BLOCK) {
         size_t end = hi - start > BLOCK ? start + BLOCK : hi;
-        const double *kx = kicks ? kicks->x + (start - lo) : no_kicks;
-        const double *ky = kicks ? kicks->y + (start - lo) : no_kicks;
-        const double *kz = kicks ? kicks->z + (start - lo) : no_kicks;
-        advance_merge(&res, advance(st, g, start, end, kx, ky, kz));
+        advance_merge(&res, advance(st, g, start, end));
     }
     const ForceLaw *law = &st->physics.law;
     const bool fluid = law->profile != PROFILE_STILL;

@@ -37,15 +37,9 @@ typedef struct AdvanceResult {
     double max_step;         /* m, farthest any grain moved in this step */
 } AdvanceResult;
 
-/* Velocity changes (m/s) from this step's collisions, applied at its start: grain i's is
- * x[i - lo], y[i - lo], z[i - lo] in a call of advance_grains(.., lo, hi, ..). */
-typedef struct Kicks {
-    const double *x, *y, *z;
-} Kicks;
-
-/* Advances grains lo..hi-1 by one time step: the collision kicks (NULL: none), integrator,
- * bed and lid contacts, periodic wrap. */
-AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi, const Kicks *kicks);
+/* Advances grains lo..hi-1 by one time step (their collision kicks already added to their
+ * velocities): integrator, bed and lid contacts, periodic wrap. */
+AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi);
 /* Merges the result of a later range of grains into `into`. */
 void advance_merge(AdvanceResult *into, AdvanceResult part);
 

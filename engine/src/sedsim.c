@@ -271,7 +271,7 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
     Collider *c = &r->collider;
     if (c->model == COLLIDE_NONE) {
         double t0 = wall_now();
-        AdvanceResult res = advance_grains(&r->stepper, g, lo, hi, NULL);
+        AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
         timer_add(T_ADVANCE, t0);
         return res;
     }
@@ -285,11 +285,11 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
         size_t needed = hi - end > c->span ? end + c->span : hi;
         double t1 = wall_now();
         if (needed > collided) collide_range(c, g, collided, needed), collided = needed;
-        double t2 = wall_now();
-        timer_seconds[T_COLLIDE] += t2 - t1;
-        Kicks kicks = collider_kicks(c, start);
-        advance_merge(&res, advance_grains(&r->stepper, g, start, end, &kicks));
-        timer_add(T_ADVANCE, t2);
+        collider_apply_kicks(c, g, start, end);
+        double t3 = wall_now();
+        timer_seconds[T_COLLIDE] += t3 - t1;
+        advance_merge(&res, advance_grains(&r->stepper, g, start, end));
+        timer_add(T_ADVANCE, t3);
     }
     return res;
 }
