@@ -23,7 +23,6 @@ import os
 import platform
 import re
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -76,10 +75,10 @@ LAMMPS_DRAGS = {
 
 CAVEATS = """## Caveats
 
-- The machine has 2 cores shared with other work (builds, tests); LAMMPS reported 30-100 % CPU use
-  in its own runs, so single points can be off by a factor 2. At N = 1e6 only 50 steps are timed,
-  and sedsim's first step builds the neighbour list (later ones reuse it until grains have moved
-  half a skin), so short runs at large N carry that build.
+- The machine has 2 cores shared with other work; the same run varies by up to 1.5x from one
+  try to the next, which is why the fastest of several tries is shown. sedsim's first step builds
+  the neighbour list (later ones reuse it until the grains may have moved half a skin), so the
+  200 timed steps carry that build.
 - On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
   the replicated and domain rows at 1 rank run the same code: their difference is noise.
 - This table always uses wall_seconds / (N steps), not a per-core figure.
@@ -130,13 +129,15 @@ def box(n: int) -> tuple[float, float, float]:
 
 
 def steps_for(n: int, quick: bool) -> int:
-    """Steps so that each point costs about the same particle-steps (1-20 s of wall time)."""
-    budget = 2e5 if quick else 1e7
-    return int(min(2000, max(50, round(budget / n))))
+    """The same number of steps at every N, so that every point covers the same simulated time
+    (the same state of the flow: how far the grains have settled, how often the neighbour list
+    is rebuilt) and only N differs."""
+    return 50 if quick else 200
 
 
 def repeats_for(n: int, quick: bool) -> int:
-    return 1 if quick or n > 10_000 else 3
+    """Runs per point; the fastest is kept (other work on the machine only ever slows a run)."""
+    return 1 if quick else 5 if n <= 100_000 else 3
 
 
 # ----------------------------------------------------------------------------------------------
@@ -259,7 +260,7 @@ def run_lammps(
             return res
         res.walls.append(loop)
         sections_all.append(sections)
-    pick = res.walls.index(statistics.median_low(res.walls))
+    pick = res.walls.index(min(res.walls))
     res.wall_seconds = res.walls[pick]
     sec = sections_all[pick]
     res.communication_seconds = sec.get("Comm")
@@ -374,12 +375,15 @@ def run_sedsim(
         if int(timing["ranks"]) != ranks:
             res.status = f"failed: timing.json says {timing['ranks']} ranks"
             return res
-        res.walls.append(float(timing["wall_seconds"]))
         per_rank = timing.get("per_rank", [])
+        # the step loop without writing the first and last frames (rank 0 writes them; the others
+        # wait for it inside the loop's next exchange, which this keeps)
+        output = float(per_rank[0].get("output_seconds", 0.0)) if per_rank else 0.0
+        res.walls.append(float(timing["wall_seconds"]) - output)
         computes.append(max((r.get("compute_seconds", 0.0) for r in per_rank), default=None))
         comms.append(max((r.get("communication_seconds", 0.0) for r in per_rank), default=None))
         shutil.rmtree(outdir, ignore_errors=True)
-    pick = res.walls.index(statistics.median_low(res.walls))
+    pick = res.walls.index(min(res.walls))
     res.wall_seconds = res.walls[pick]
     res.compute_seconds = computes[pick]
     res.communication_seconds = comms[pick]
@@ -540,8 +544,9 @@ def write_md(
         "- sedsim: `time.integrator=nsv` (the lesson's one-evaluation update), hard-sphere "
         "collisions with the cell search unless noted, `bed.kind=rough`, random placement "
         "(`initial.placement=random`), grains start at rest, output only the first and last "
-        "frames. Wall time is the engine's `timing.json` `wall_seconds` (the step loop only); "
-        "compute/communication are the largest over the ranks.",
+        "frames. Wall time is the engine's `timing.json` `wall_seconds` (the step loop) less "
+        "rank 0's `output_seconds` (writing those two frames); compute/communication are the "
+        "largest over the ranks.",
         "- LAMMPS (deck `bench/lammps/in.sediment`): `atom_style sphere`, `pair_style gran/hooke` "
         f"(Kn = {KN} N/m, damping for e = {RESTITUTION}, no friction; a contact lasts about 13 "
         "steps), `fix wall/gran` at the bed, `fix gravity` with the buoyant g, `fix nve/sphere`. "
@@ -558,10 +563,14 @@ def write_md(
         "- Same N, box and number of steps for sedsim and the main LAMMPS deck (the slower "
         "LAMMPS decks run fewer steps, see the table). Steps per point: "
         + ", ".join(f"N={n:.0e}: {steps_for(n, quick)}" for n in sizes)
-        + "; runs of N <= 1e4 are repeated "
-        + ("once" if quick else "3 times (median shown)")
-        + ". Because the step count falls with N, larger N covers a shorter simulated time "
-        "(the grains have settled less).",
+        + (
+            "; each point is run once."
+            if quick
+            else "; each point is run 5 times (3 at N = 1e6) and the fastest run is shown: other"
+            " work on the machine only ever slows a run down."
+        )
+        + " Every N covers the same simulated time, so the grains have settled as far and the "
+        "neighbour list is rebuilt as often at every N.",
         "",
         "## Results",
         "",

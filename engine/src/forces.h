@@ -82,42 +82,61 @@ HOT_INLINE double drag_rate(int law, double cd, double stokes_rate, double quad_
     }
 }
 
-/* The evaluator: acceleration parts of a grain with force constants in slot c (see grains.h)
- * at height z with velocity (vx, vy, vz), under the force law `law`. */
-HOT_INLINE Accel forces_eval(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
-                                double z, double vx, double vy, double vz)
+/* The flow a grain feels: at its centre (drag) and at its top and bottom (shear lift, and the
+ * fluid's own rotation that the Magnus force takes the spin relative to), m/s. */
+typedef struct FluidSample {
+    double centre, top, bottom;
+} FluidSample;
+
+/* The evaluator in two halves, so that a loop over grains can take the flow of all of them first
+ * and the forces after (two smaller loops make better vector code than one large one):
+ * fluid_sample reads the flow at height z, forces_from_sample gives the acceleration parts of a
+ * grain with force constants in slot c (see grains.h) and velocity (vx, vy, vz). */
+HOT_INLINE FluidSample fluid_sample(const Physics *ph, const ForceLaw law, const Grains *g,
+                                    size_t c, double z)
 {
-    const bool fluid = law.profile != PROFILE_STILL;
-    Accel a = {0.0, 0.0, 0.0, 0.0, g->body_az[c]};
-    if (fluid) a.ufx = fluid_u(&ph->fluid, law.profile, z);
+    FluidSample u = {0.0, 0.0, 0.0};
+    if (law.profile == PROFILE_STILL) return u;
+    u.centre = fluid_u(&ph->fluid, law.profile, z);
+    if (law.lift || law.magnus) {
+        u.top = fluid_u(&ph->fluid, law.profile, z + g->radius[c]);
+        u.bottom = fluid_u(&ph->fluid, law.profile, z - g->radius[c]);
+    }
+    return u;
+}
+
+HOT_INLINE Accel forces_from_sample(const Physics *ph, const ForceLaw law, const Grains *g,
+                                    size_t c, FluidSample u, double vx, double vy, double vz)
+{
+    Accel a = {0.0, u.centre, 0.0, 0.0, g->body_az[c]};
     if (law.drag != DRAG_NONE) {
-        double ux = a.ufx - vx;
+        double ux = u.centre - vx;
         double speed = sqrt(ux * ux + vy * vy + vz * vz);
         a.rate = drag_rate(law.drag, ph->drag_coefficient, g->stokes_rate[c], g->quad_rate[c],
                            g->re_per_speed[c], speed);
     }
-    if (law.lift || law.magnus) {
-        /* the flow at the grain's top and bottom: shear lift, and the fluid's own rotation
-         * (1/2 du/dz about y) that the Magnus force takes the spin relative to */
-        double r = g->radius[c];
-        double u_top = fluid ? fluid_u(&ph->fluid, law.profile, z + r) : 0.0;
-        double u_bot = fluid ? fluid_u(&ph->fluid, law.profile, z - r) : 0.0;
-        if (law.lift) {
-            double du_top = u_top - vx, du_bot = u_bot - vx;
-            a.az += g->lift_factor[c] * (du_top * du_top - du_bot * du_bot);
-        }
-        if (law.magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
-            double decay = law.spin_decay ? fast_exp(-g->spin_rate[c] * ph->time) : 1.0;
-            double k = g->magnus_factor[c];
-            double wx = ph->spin[0] * decay, wz = ph->spin[2] * decay;
-            double wy = ph->spin[1] * decay - 0.25 * (u_top - u_bot) / r;
-            double rx = vx - a.ufx, ry = vy, rz = vz;
-            a.ax += k * (wy * rz - wz * ry);
-            a.ay += k * (wz * rx - wx * rz);
-            a.az += k * (wx * ry - wy * rx);
-        }
+    if (law.lift) {
+        double du_top = u.top - vx, du_bot = u.bottom - vx;
+        a.az += g->lift_factor[c] * (du_top * du_top - du_bot * du_bot);
+    }
+    if (law.magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
+        double decay = law.spin_decay ? fast_exp(-g->spin_rate[c] * ph->time) : 1.0;
+        double k = g->magnus_factor[c];
+        double wx = ph->spin[0] * decay, wz = ph->spin[2] * decay;
+        double wy = ph->spin[1] * decay - 0.25 * (u.top - u.bottom) / g->radius[c];
+        double rx = vx - u.centre, ry = vy, rz = vz;
+        a.ax += k * (wy * rz - wz * ry);
+        a.ay += k * (wz * rx - wx * rz);
+        a.az += k * (wx * ry - wy * rx);
     }
     return a;
+}
+
+/* The whole evaluator: acceleration parts of a grain at height z with velocity (vx, vy, vz). */
+HOT_INLINE Accel forces_eval(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+                             double z, double vx, double vy, double vz)
+{
+    return forces_from_sample(ph, law, g, c, fluid_sample(ph, law, g, c, z), vx, vy, vz);
 }
 
 #endif

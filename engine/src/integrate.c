@@ -65,6 +65,14 @@ HOT_INLINE void total_accel(const Accel *A, const double v[3], double a[3])
     a[2] = -A->rate * v[2] + A->az;
 }
 
+/* Acceleration of a grain whose flow is known (the first stage of every integrator). */
+HOT_INLINE void accel_from(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+                           FluidSample u, const double v[3], double a[3])
+{
+    Accel A = forces_from_sample(ph, law, g, c, u, v[0], v[1], v[2]);
+    total_accel(&A, v, a);
+}
+
 HOT_INLINE void accel_at(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
                             const double x[3], const double v[3], double a[3])
 {
@@ -116,21 +124,22 @@ HOT_INLINE void exp_step(const Accel *A, const double x[3], const double v[3], d
     }
 }
 
-/* One step of the integrator for a grain with force constants in slot c. */
+/* One step of the integrator for a grain with force constants in slot c; u0 is the flow at its
+ * position at the start of the step. */
 HOT_INLINE void
 step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Grains *g, size_t c,
-           double x[3], double v[3])
+           FluidSample u0, double x[3], double v[3])
 {
     const Physics *ph = &st->physics;
     const double dt = st->dt;
     double a[3];
     switch (integrator) {
     case INT_EULER:
-        accel_at(ph, law, g, c, x, v, a);
+        accel_from(ph, law, g, c, u0, v, a);
         for (int k = 0; k < 3; k++) x[k] += v[k] * dt, v[k] += a[k] * dt;
         break;
     case INT_NSV: {
-        accel_at(ph, law, g, c, x, v, a);
+        accel_from(ph, law, g, c, u0, v, a);
         const double half = st->nsv_half_term * (0.5 * dt * dt); /* no select in the loop */
         for (int k = 0; k < 3; k++) {
             v[k] += a[k] * dt;
@@ -140,7 +149,7 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     }
     case INT_VERLET: {
         double vh[3], vp[3], a1[3];
-        accel_at(ph, law, g, c, x, v, a);
+        accel_from(ph, law, g, c, u0, v, a);
         for (int k = 0; k < 3; k++) {
             vh[k] = v[k] + 0.5 * dt * a[k];
             x[k] += vh[k] * dt;
@@ -152,7 +161,7 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     }
     case INT_RK4: {
         double k1[3], k2[3], k3[3], k4[3], xs[3], v2[3], v3[3], v4[3];
-        accel_at(ph, law, g, c, x, v, k1);
+        accel_from(ph, law, g, c, u0, v, k1);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + 0.5 * dt * v[k], v2[k] = v[k] + 0.5 * dt * k1[k];
         accel_at(ph, law, g, c, xs, v2, k2);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + 0.5 * dt * v2[k], v3[k] = v[k] + 0.5 * dt * k2[k];
@@ -167,7 +176,7 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     }
     case INT_EXPONENTIAL: {
         double xh[3], vh[3];
-        Accel A0 = forces_eval(ph, law, g, c, x[2], v[0], v[1], v[2]);
+        Accel A0 = forces_from_sample(ph, law, g, c, u0, v[0], v[1], v[2]);
         exp_step(&A0, x, v, 0.5 * dt, xh, vh);
         Accel Ah = forces_eval(ph, law, g, c, xh[2], vh[0], vh[1], vh[2]);
         exp_step(&Ah, x, v, dt, x, v);
@@ -183,6 +192,7 @@ enum { BLOCK = 256 };
 typedef struct Block {
     double x0[BLOCK], y0[BLOCK], z0[BLOCK], vz0[BLOCK];
     double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* during pass 1 */
+    double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow at the start, m/s */
     int64_t flagged[BLOCK]; /* as wide as a double, so that pass 1 stays vector code */
 } Block;
 
@@ -268,6 +278,11 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     /* pass 1: the integrator, into the block's own arrays (the compiler then knows
      * the stores leave the grains' constants and the log table alone), copied back after */
     const size_t n = hi - lo;
+    /* pass 0: the flow at every grain (its own loop: smaller loops make better vector code) */
+    for (size_t j = 0; j < n; j++) {
+        FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, Z[lo + j]);
+        b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
+    }
     Extremes e = {0, 0};
     for (size_t j = 0; j < n; j++) {
         const size_t c = alike ? 0 : lo + j;
@@ -275,7 +290,8 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
         const double x0[3] = {x[0], x[1], x[2]};
         b->x0[j] = x[0], b->y0[j] = x[1], b->z0[j] = x[2], b->vz0[j] = v[2];
-        step_grain(st, integrator, law, g, c, x, v);
+        const FluidSample u0 = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
+        step_grain(st, integrator, law, g, c, u0, x, v);
         extremes_add(&e, x, x0, v);
         b->x[j] = x[0], b->y[j] = x[1], b->z[j] = x[2];
         b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
