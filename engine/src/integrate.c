@@ -283,7 +283,13 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, Z[lo + j]);
         b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
     }
+    /* one-stage integrators write the new state in place (`ivdep`: the log table is not among
+     * the grains' arrays); the compiler makes no vector code of the later stages of the others
+     * when the loop also stores into the grains' arrays, so they write into the block, copied
+     * back after */
+    const bool in_place = integrator_stages(integrator) == 1;
     Extremes e = {0, 0};
+#pragma GCC ivdep
     for (size_t j = 0; j < n; j++) {
         const size_t c = alike ? 0 : lo + j;
         double x[3] = {X[lo + j], Y[lo + j], Z[lo + j]};
@@ -293,15 +299,22 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         const FluidSample u0 = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
         step_grain(st, integrator, law, g, c, u0, x, v);
         extremes_add(&e, x, x0, v);
-        b->x[j] = x[0], b->y[j] = x[1], b->z[j] = x[2];
-        b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
+        if (in_place) {
+            X[lo + j] = x[0], Y[lo + j] = x[1], Z[lo + j] = x[2];
+            VX[lo + j] = v[0], VY[lo + j] = v[1], VZ[lo + j] = v[2];
+        } else {
+            b->x[j] = x[0], b->y[j] = x[1], b->z[j] = x[2];
+            b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
+        }
         const double r = g->radius[c];
         b->flagged[j] = (x[2] < r + bed_zone) | (x[2] + r > top) | (x[0] < left) | (x[0] >= lx) |
                         (x[1] < 0.0) | (x[1] >= ly);
     }
-    const size_t bytes = n * sizeof(double);
-    memcpy(X + lo, b->x, bytes), memcpy(Y + lo, b->y, bytes), memcpy(Z + lo, b->z, bytes);
-    memcpy(VX + lo, b->vx, bytes), memcpy(VY + lo, b->vy, bytes), memcpy(VZ + lo, b->vz, bytes);
+    if (!in_place) {
+        const size_t bytes = n * sizeof(double);
+        memcpy(X + lo, b->x, bytes), memcpy(Y + lo, b->y, bytes), memcpy(Z + lo, b->z, bytes);
+        memcpy(VX + lo, b->vx, bytes), memcpy(VY + lo, b->vy, bytes), memcpy(VZ + lo, b->vz, bytes);
+    }
     correct_block(stepper, grains, lo, hi, b, &e);
     return block_result(stepper, grains, lo, hi, e);
 }
