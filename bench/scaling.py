@@ -34,6 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 SEDSIM = ROOT / "engine" / "build" / "sedsim"
+KERNELS = ROOT / "engine" / "build" / "bench_kernels"
 DECK = ROOT / "bench" / "lammps" / "in.sediment"
 RESULTS = ROOT / "bench" / "results"
 
@@ -526,8 +527,89 @@ def machine_line() -> str:
     return f"{model}, {os.cpu_count()} cores, {platform.system()} {platform.release()}"
 
 
+def kernel_costs() -> dict[str, object] | None:
+    """engine/build/bench_kernels on the scene's force law and integrator (grains in the caches)."""
+    if not KERNELS.exists():
+        subprocess.run(["make", "-C", str(ROOT / "engine"), "build/bench_kernels"], check=True)
+    over = sedsim_overrides(4096, 200, "replicated", "none", "cells")
+    args = [f"{k}={v}" for k, v in over.items() if k != "particles.count"]
+    proc = subprocess.run([str(KERNELS), *args], capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        print("bench_kernels failed:", proc.stderr.strip(), file=sys.stderr)
+        return None
+    return json.loads(proc.stdout)
+
+
+KERNEL_ROWS = [
+    (
+        "advance_in_cache",
+        "one step of a grain whose data is in the caches: the integrator with "
+        "the force law, the bed and wrap corrections, the checks (advance_grains)",
+    ),
+    (
+        "force_law_ns",
+        "the force law alone (forces_eval: flow at centre, top and bottom, drag, lift, weight)",
+    ),
+    ("fluid_sample", "the flow alone: the log law at the grain's centre, top and bottom"),
+    ("fast_log", "one ln (fastmath.h)"),
+    ("fast_exp", "one exp (fastmath.h)"),
+    ("fast_power", "one Re^0.687 (fastmath.h: ln, then exp)"),
+    ("sqrt", "one square root (the relative speed)"),
+    ("libm_log", "one ln from the C library, for comparison"),
+    ("libm_exp", "one exp from the C library"),
+    ("libm_pow", "one pow from the C library"),
+    (
+        "memory_pass",
+        "reading and writing the six state arrays of 1e6 grains once, nothing "
+        "else: the floor of any step that touches every grain's state",
+    ),
+]
+
+
+def kernel_lines(costs: dict[str, object] | None) -> list[str]:
+    if costs is None:
+        return ["", "## Where the time goes", "", "engine/build/bench_kernels did not run."]
+    lines = [
+        "",
+        "## Where the time goes",
+        "",
+        f"`engine/build/bench_kernels` (run by this script) on the same scene, "
+        f"{costs['grains_in_cache']} grains kept in the caches, force law "
+        f"`{costs['force_law']}`, integrator `{costs['integrator']}`; ns per grain, the fastest of "
+        "7 tries:",
+        "",
+        "| kernel | ns per grain | what |",
+        "|---|---|---|",
+    ]
+    for key, what in KERNEL_ROWS:
+        value = costs.get(key)
+        ns = fmt(value if isinstance(value, float) else None)
+        lines.append(f"| {key.removesuffix('_ns')} | {ns} | {what} |")
+    law = costs.get("force_law_ns")
+    law = law if isinstance(law, float) else float("nan")
+    lines += [
+        "",
+        "The force law of this scene needs three logarithms for the log-law flow (centre, top and "
+        "bottom of the grain), one power of Re and one square root per grain per step. Written as "
+        "vector code they cost the `force_law` row above; the rest of a particle-step is the "
+        "integrator and its checks (`advance_in_cache` minus `force_law`), the collision search "
+        "and, at large N, memory traffic. "
+        + (
+            f"The force law alone ({law:.3g} ns) already costs more than the 8 ns target."
+            if law > 8.0
+            else f"The force law alone takes {law:.3g} of the 8 ns of the target."
+        ),
+    ]
+    return lines
+
+
 def write_md(
-    results: list[Result], sizes: list[int], path: Path, quick: bool, elapsed: float
+    results: list[Result],
+    sizes: list[int],
+    path: Path,
+    quick: bool,
+    elapsed: float,
+    costs: dict[str, object] | None = None,
 ) -> None:
     lines = [
         "# Scaling: nanoseconds per particle-step, sedsim against LAMMPS",
@@ -622,6 +704,7 @@ def write_md(
     lines += ["|---|---|---|"]
     for t, m, v in targets(results, sizes):
         lines.append(f"| {t} | {m} | {v} |")
+    lines += kernel_lines(costs)
     missing = sorted({r.status for r in results if r.status != "ok"})
     if missing:
         lines += ["", "## Rows without numbers", ""] + [f"- {s}" for s in missing]
@@ -797,9 +880,10 @@ def main() -> int:
                     repeats_for(n, quick),
                 )
             )
+    costs = kernel_costs()
     elapsed = time.time() - t0
     write_csv(results, RESULTS / "scaling.csv")
-    write_md(results, sizes, RESULTS / "scaling.md", quick, elapsed)
+    write_md(results, sizes, RESULTS / "scaling.md", quick, elapsed, costs)
     plot(results, sizes, RESULTS / "scaling")
     (RESULTS / "lammps_runs.log").write_text("\n".join(lammps_log))
     print(f"wrote {RESULTS}/scaling.csv, scaling.md, scaling.png, scaling.svg, lammps_runs.log")

@@ -19,7 +19,11 @@ build/sedsim: $(OBJ)
 build/test_fastmath: tests/test_fastmath.c src/fastmath.h src/fastmath_table.h
 	$(CC) $(CFLAGS) -o $@ tests/test_fastmath.c -lm
 
-tests: build/test_fastmath
+# what one grain costs in each kernel (run by bench/scaling.py)
+build/bench_kernels: tests/bench_kernels.c $(filter-out build/obj/sedsim.o,$(OBJ)) $(wildcard src/*.h)
+	$(CC) $(CFLAGS) -o $@ tests/bench_kernels.c $(filter-out build/obj/sedsim.o,$(OBJ)) $(LDLIBS)
+
+tests: build/test_fastmath build/bench_kernels
 
 build/obj/%.o: src/%.c $(wildcard src/*.h) | build/obj
 	$(CC) $(CFLAGS) -c -o $@ $<

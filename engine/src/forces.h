@@ -30,6 +30,11 @@ typedef struct ForceLaw {
     bool spin_decay;
 } ForceLaw;
 
+/* The usual sediment scene's law: log-law flow, Schiller-Naumann drag, shear lift, no Magnus
+ * force. The force loop has a compiled copy with these switches as constants (integrate.c). */
+static const ForceLaw sediment_law __attribute__((unused)) = {PROFILE_LOG, DRAG_SCHILLER_NAUMANN,
+                                                              true, false, false};
+
 typedef struct Physics {
     Fluid fluid;
     ForceLaw law;

@@ -329,7 +329,6 @@ static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t
 
 /* The sediment scene (log-law flow, Schiller-Naumann drag, shear lift, no Magnus force), one
  * kernel per integrator and per grain population (alike grains read their constants once). */
-static const ForceLaw sediment_law = {PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, false, false};
 #define SEDIMENT_KERNEL(name, integrator, alike)                                                 \
     static AdvanceResult name(const Stepper *st, Grains *g, size_t lo, size_t hi)                \
     {                                                                                            \
