@@ -137,8 +137,22 @@ def steps_for(n: int, quick: bool) -> int:
 
 
 def repeats_for(n: int, quick: bool) -> int:
-    """Runs per point; the fastest is kept (other work on the machine only ever slows a run)."""
+    """Runs per point; the fastest is kept (other work on the machine only ever slows a run).
+    The runs of one N are made in rounds over all its configurations, so that a slow spell of
+    the machine falls on every configuration alike rather than on one."""
     return 1 if quick else 5 if n <= 100_000 else 3
+
+
+def fastest(runs: list[Result]) -> Result:
+    """One point from several runs of it: the fastest run, with every run's wall time."""
+    failed = [r for r in runs if r.status != "ok" or r.wall_seconds is None]
+    if failed:
+        return failed[0]
+    done = runs
+    best = min(done, key=lambda r: r.wall_seconds)
+    best.walls = [w for r in done for w in r.walls]
+    best.repeats = len(best.walls)
+    return best
 
 
 # ----------------------------------------------------------------------------------------------
@@ -841,22 +855,31 @@ def main() -> int:
         for n in sizes:
             steps = steps_for(n, quick)
             reps = repeats_for(n, quick)
-            for mode in ("replicated", "domain"):
-                for ranks in (1, 2):
-                    note(
-                        run_sedsim(schema, n, steps, ranks, mode, "hard-sphere", "cells", tmp, reps)
-                    )
-            note(run_sedsim(schema, n, steps, 1, "replicated", "none", "cells", tmp, reps))
+            configs = [
+                (mode, ranks, "hard-sphere")
+                for mode in ("replicated", "domain")
+                for ranks in (1, 2)
+            ] + [("replicated", 1, "none")]
+            data = tmp / f"grains-{n}.data"
+            if lmp is not None:
+                write_lammps_data(data, lattice_positions(n, box(n), SEED), box(n))
+            runs: dict[tuple, list[Result]] = {}
+            for _ in range(reps):  # rounds over every configuration of this N
+                for mode, ranks, collisions in configs:
+                    r = run_sedsim(schema, n, steps, ranks, mode, collisions, "cells", tmp, 1)
+                    runs.setdefault(("sedsim", mode, ranks, collisions), []).append(r)
+                if lmp is not None:
+                    for ranks in (1, 2):
+                        r = run_lammps(lmp, data, n, steps, ranks, lammps_log, 1, "viscous")
+                        runs.setdefault(("lammps", ranks), []).append(r)
+            for key in runs:
+                note(fastest(runs[key]))
             if lmp is None:
                 for ranks in (1, 2):
                     r = Result("lammps", "lammps", "neighbor-bin", ranks, n, steps)
                     r.status = "not available: no LAMMPS binary (lmp) on PATH"
                     note(r)
                 continue
-            data = tmp / f"grains-{n}.data"
-            write_lammps_data(data, lattice_positions(n, box(n), SEED), box(n))
-            for ranks in (1, 2):
-                note(run_lammps(lmp, data, n, steps, ranks, lammps_log, reps, "viscous"))
             # Atom-style variables cost LAMMPS far more per grain: fewer steps for these.
             lin_steps = max(10, steps // 8)
             for ranks in (1, 2):

@@ -1,7 +1,7 @@
 /* collide.h: grain-grain collisions, found with linked cells or by checking all pairs.
  *
- * All impulses (or soft-contact kicks) of a step are computed from the state at its start, each pair in the order lower id first, and each grain sums its partners' shares in
- * partner-id order. So the result does not depend on how grains are stored or split over ranks:
+ * All impulses (or soft-contact kicks) of a step are computed from the state at its start, each
+ * pair in the order lower id first, and each grain sums its partners' shares in partner-id order. So the result does not depend on how grains are stored or split over ranks:
  * serial, replicated and domain runs agree to round-off, and cells and all-pairs agree exactly. */
 #ifndef SEDSIM_COLLIDE_H
 #define SEDSIM_COLLIDE_H
@@ -42,7 +42,7 @@ typedef struct Collider {
     bool list_valid;
     size_t list_lo, list_hi, list_rows, list_capacity;
     size_t *list_start;
-    uint32_t *list, *list_owner;
+    uint32_t *list, *list_owner; /* 32 bits: sedsim holds at most 2e7 grains */
     double *gap;               /* scratch: squared distance minus squared contact distance */
     /* the largest |i - j| of listed partners that are both advanced in [lo, hi): a grain may be
      * advanced once every grain up to this many places after it has its kick */

@@ -7,8 +7,8 @@
  *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the centre of one of 128 intervals,
  *         so |r| < 1/256 and ln(1 + r) is a degree-7 polynomial (truncation below 1e-20);
  *         ln x = e ln 2 + ln c + ln(1 + r).                        error ~2e-15 absolute
- *   e^y:  y = n ln 2 + r with |r| <= ln 2 / 2; e^r from its Taylor series to r^13 (truncation
- *         4e-18), times 2^n built in the exponent bits.              error ~3e-16 relative
+ *   e^y:  y = n ln 2 + r with |r| <= ln 2 / 2; e^r from its Taylor series to r^15 (truncation
+ *         1e-20), times 2^n built in the exponent bits.              error ~3e-16 relative
  *   x^p = e^(p ln x).                                                error ~2e-15 relative
  * Vector and scalar code run the same operations (fused multiply-adds are spelled out, never
  * left to the compiler), so a grain's result does not depend on where it sits in an array.
@@ -58,14 +58,35 @@ HOT_INLINE double fast_log(double x)
     double e = (double)((int64_t)(bits >> 52) - 1023);
     int k = (int)((bits >> (52 - FASTMATH_LOG_BITS)) & (FASTMATH_LOG_INTERVALS - 1));
     double m = fastmath_bits_to_double((bits & 0xfffffffffffffull) | 0x3ff0000000000000ull);
-    double r = MUL_ADD(m, fastmath_inv_centre[k], -1.0);
-    double p = MUL_ADD(r, 1.0 / 7.0, -1.0 / 6.0);
-    p = MUL_ADD(p, r, 1.0 / 5.0);
-    p = MUL_ADD(p, r, -1.0 / 4.0);
-    p = MUL_ADD(p, r, 1.0 / 3.0);
-    p = MUL_ADD(p, r, -1.0 / 2.0);
-    double log1p_r = MUL_ADD(p * r, r, r);
+    double r = MUL_ADD(m, fastmath_inv_centre[k], -1.0), r2 = r * r;
+    /* ln(1 + r) = r + r^2 q(r), q by Estrin's scheme (a short chain of dependent operations, so
+     * that one grain alone does not wait on a long Horner chain) */
+    double a0 = MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0), a1 = MUL_ADD(r, 1.0 / 5.0, -1.0 / 4.0);
+    double a2 = MUL_ADD(r, 1.0 / 7.0, -1.0 / 6.0);
+    double q = MUL_ADD(r2, MUL_ADD(r2, a2, a1), a0);
+    double log1p_r = MUL_ADD(r2, q, r);
     return MUL_ADD(e, FASTMATH_LN2_HI, fastmath_log_centre[k] + MUL_ADD(e, FASTMATH_LN2_LO, log1p_r));
+}
+
+/* 1/k! for k = 0..17 */
+static const double fastmath_inverse_factorial[18] __attribute__((unused)) = {
+    1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0,
+    1.0 / 40320.0, 1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
+    1.0 / 6227020800.0, 1.0 / 87178291200.0, 1.0 / 1307674368000.0, 1.0 / 20922789888000.0,
+    1.0 / 355687428096000.0};
+
+/* sum_{k=0..15} c[k] t^k by Estrin's scheme: pairs, then pairs of pairs, ..., four levels of
+ * dependent operations instead of Horner's fifteen (one grain alone is not left waiting) */
+HOT_INLINE double poly15(const double c[16], double t)
+{
+    double t2 = t * t, t4 = t2 * t2, t8 = t4 * t4;
+    double a0 = MUL_ADD(c[1], t, c[0]), a1 = MUL_ADD(c[3], t, c[2]);
+    double a2 = MUL_ADD(c[5], t, c[4]), a3 = MUL_ADD(c[7], t, c[6]);
+    double a4 = MUL_ADD(c[9], t, c[8]), a5 = MUL_ADD(c[11], t, c[10]);
+    double a6 = MUL_ADD(c[13], t, c[12]), a7 = MUL_ADD(c[15], t, c[14]);
+    double b0 = MUL_ADD(a1, t2, a0), b1 = MUL_ADD(a3, t2, a2);
+    double b2 = MUL_ADD(a5, t2, a4), b3 = MUL_ADD(a7, t2, a6);
+    return MUL_ADD(MUL_ADD(b3, t4, b2), t8, MUL_ADD(b1, t4, b0));
 }
 
 HOT_INLINE double fast_exp(double y)
@@ -77,20 +98,7 @@ HOT_INLINE double fast_exp(double y)
     uint64_t n_bits = fastmath_double_to_bits(t);
     double n = t - shift;
     double r = MUL_ADD(n, -FASTMATH_LN2_LO, MUL_ADD(n, -FASTMATH_LN2_HI, y));
-    double p = 1.0 / 6227020800.0; /* 1/13! */
-    p = MUL_ADD(p, r, 1.0 / 479001600.0);
-    p = MUL_ADD(p, r, 1.0 / 39916800.0);
-    p = MUL_ADD(p, r, 1.0 / 3628800.0);
-    p = MUL_ADD(p, r, 1.0 / 362880.0);
-    p = MUL_ADD(p, r, 1.0 / 40320.0);
-    p = MUL_ADD(p, r, 1.0 / 5040.0);
-    p = MUL_ADD(p, r, 1.0 / 720.0);
-    p = MUL_ADD(p, r, 1.0 / 120.0);
-    p = MUL_ADD(p, r, 1.0 / 24.0);
-    p = MUL_ADD(p, r, 1.0 / 6.0);
-    p = MUL_ADD(p, r, 0.5);
-    p = MUL_ADD(p, r, 1.0);
-    p = MUL_ADD(p, r, 1.0);
+    double p = poly15(fastmath_inverse_factorial, r);
     double scale = fastmath_bits_to_double((n_bits + 1023u) << 52); /* 2^n */
     return p * scale;
 }

@@ -10,12 +10,12 @@
  *              predicted mid-step state. Exact for Stokes drag in a uniform or still fluid and
  *              stable at any dt, since each step multiplies the velocity error by exp(-rate dt).
  *
- * The loop around them works on blocks of grains that fit the first-level cache, in two
- * passes: the integrator over the whole block with the checks (fastest grain, farthest move;
- * no branches, so the compiler makes it vector code), then the rare bed, lid and periodic-wrap
- * corrections for the grains flagged. The common sediment force law is compiled with its switches
- * as constants (sediment_kernels); every other scene runs the same code reading them at run
- * time.
+ * The loop around them works on blocks of grains that fit the first-level cache, in passes
+ * without branches, which the compiler makes into vector code: the flow at every grain, then the
+ * integrator with the checks (fastest grain, farthest move); then the rare bed, lid and
+ * periodic-wrap corrections of the grains flagged. The usual sediment force law is compiled with
+ * its switches as constants (SEDIMENT_KERNEL); every other scene runs the same code reading
+ * them at run time.
  */
 #include "integrate.h"
 
@@ -80,19 +80,10 @@ HOT_INLINE void accel_at(const Physics *ph, const ForceLaw law, const Grains *g,
     total_accel(&A, v, a);
 }
 
-/* 1/k! for k = 0..16 */
-static const double inverse_factorial[17] = {
-    1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0,
-    1.0 / 40320.0, 1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
-    1.0 / 6227020800.0, 1.0 / 87178291200.0, 1.0 / 1307674368000.0, 1.0 / 20922789888000.0};
-
-/* sum_{k=0..14} (-h)^k / (k + m)!, by Horner's rule from the highest term */
+/* sum_{k=0..15} (-h)^k / (k + m)! */
 HOT_INLINE double phi_series(double h, int m)
 {
-    double series = inverse_factorial[14 + m];
-    _Pragma("GCC unroll 14") for (int k = 13; k >= 0; k--)
-        series = MUL_ADD(series, -h, inverse_factorial[k + m]);
-    return series;
+    return poly15(fastmath_inverse_factorial + m, -h);
 }
 
 /* phi1(h) = (1 - e^-h)/h and phi2(h) = (e^-h - 1 + h)/h^2: their series below h = 1/2 (where
@@ -187,13 +178,14 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
 
 enum { BLOCK = 256 };
 
-/* What the first pass keeps of a block for the other two: the state at the start of the step
- * (after the kicks) and which grains need a bed, lid or wrap correction. */
+/* A block's working arrays: the flow at the start of the step, the state at the start (after
+ * the kicks) and which grains need a bed, lid or wrap correction, for the corrections; the new
+ * state of integrators that do not write it in place. */
 typedef struct Block {
     double x0[BLOCK], y0[BLOCK], z0[BLOCK], vz0[BLOCK];
-    double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* during pass 1 */
+    double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* new state */
     double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow at the start, m/s */
-    int64_t flagged[BLOCK]; /* as wide as a double, so that pass 1 stays vector code */
+    int64_t flagged[BLOCK]; /* as wide as a double, so that the loop stays vector code */
 } Block;
 
 /* The fastest grain and the farthest move, as bit patterns: squares of non-negative doubles
@@ -212,8 +204,8 @@ HOT_INLINE void extremes_add(Extremes *e, const double x[3], const double x0[3],
     e->move2 = d > e->move2 ? d : e->move2;
 }
 
-/* Pass 2: bed, lid and periodic wrap for the flagged grains; their extremes after the
- * corrections (pass 1 took them before, which can only be larger or equal). */
+/* The corrections: bed, lid and periodic wrap for the flagged grains. Their extremes after the
+ * corrections are taken too (the integrator pass took them before: the block keeps the larger). */
 static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, const Block *b,
                           Extremes *e)
 {
@@ -260,7 +252,7 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
     return res;
 }
 
-/* Advances grains lo..hi-1 (at most BLOCK of them): pass 1, then pass 2, then the result. */
+/* Advances grains lo..hi-1 (at most BLOCK of them): the flow, the integrator, the corrections. */
 HOT_INLINE AdvanceResult
 advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, const int integrator,
               const ForceLaw law, const bool alike)
@@ -275,18 +267,16 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const double top = st->top, lx = st->wrap_x ? st->length_x : INFINITY, ly = st->length_y;
     const double left = st->wrap_x ? 0.0 : -INFINITY;
     Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
-    /* pass 1: the integrator, into the block's own arrays (the compiler then knows
-     * the stores leave the grains' constants and the log table alone), copied back after */
     const size_t n = hi - lo;
-    /* pass 0: the flow at every grain (its own loop: smaller loops make better vector code) */
+    /* the flow at every grain (its own loop: smaller loops make better vector code) */
     for (size_t j = 0; j < n; j++) {
         FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, Z[lo + j]);
         b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
     }
-    /* one-stage integrators write the new state in place (`ivdep`: the log table is not among
-     * the grains' arrays); the compiler makes no vector code of the later stages of the others
-     * when the loop also stores into the grains' arrays, so they write into the block, copied
-     * back after */
+    /* the integrator and the checks. One-stage integrators write the new state in place
+     * (`ivdep`: the log table is not among the grains' arrays); the compiler makes no vector
+     * code of the later stages of the others when the loop also stores into the grains'
+     * arrays, so they write into the block, copied back after */
     const bool in_place = integrator_stages(integrator) == 1;
     Extremes e = {0, 0};
 #pragma GCC ivdep

@@ -136,14 +136,23 @@ static void buffer_push(Buffer *b, const double *values, size_t n)
 
 /* Sends to_left to the left neighbour and to_right to the right one; fills `received` with what
  * came from the left, then what came from the right. Counts go first. */
-static void shift_exchange(void)
+/* doubles received from each side by the last shift_exchange */
+static int last_from_left, last_from_right;
+
+/* Sends to_left and to_right to the neighbours and receives theirs into `received` (from the
+ * left first). from_left, from_right: how many doubles will come, or -1 to ask the neighbours
+ * first (a refresh of the halo knows: the same grains as at the last full exchange). */
+static void shift_exchange(int from_left, int from_right)
 {
     int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
-    int n_left = (int)to_left.count, n_right = (int)to_right.count, from_left, from_right;
-    MPI_Sendrecv(&n_right, 1, MPI_INT, right, 10, &from_left, 1, MPI_INT, left, 10, MPI_COMM_WORLD,
-                 MPI_STATUS_IGNORE);
-    MPI_Sendrecv(&n_left, 1, MPI_INT, left, 11, &from_right, 1, MPI_INT, right, 11, MPI_COMM_WORLD,
-                 MPI_STATUS_IGNORE);
+    int n_left = (int)to_left.count, n_right = (int)to_right.count;
+    if (from_left < 0 || from_right < 0) {
+        MPI_Sendrecv(&n_right, 1, MPI_INT, right, 10, &from_left, 1, MPI_INT, left, 10,
+                     MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        MPI_Sendrecv(&n_left, 1, MPI_INT, left, 11, &from_right, 1, MPI_INT, right, 11,
+                     MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    }
+    last_from_left = from_left, last_from_right = from_right;
     received.count = 0;
     size_t need = (size_t)from_left + (size_t)from_right;
     if (need > received.capacity) {
@@ -160,6 +169,9 @@ static void shift_exchange(void)
 }
 
 enum { MIGRANT = 11, HALO = 9 };
+
+/* halo copies received from each side at the last full halo exchange */
+static int halo_from_left, halo_from_right;
 
 static void pack_migrant(const Grains *g, size_t i, double p[MIGRANT])
 {
@@ -200,7 +212,7 @@ size_t par_migrate(Grains *g, const Slab *slab)
                  (long long)g->id[i], x);
         grains_copy(g, i, --g->n_own); /* fill the hole with the last own grain */
     }
-    shift_exchange();
+    shift_exchange(-1, -1);
     size_t first_new = g->n_own, arrivals = received.count / MIGRANT;
     grains_reserve(g, g->n_own + arrivals);
     for (size_t k = 0; k < arrivals; k++) unpack_migrant(g, g->n_own++, received.data + MIGRANT * k);
@@ -240,7 +252,8 @@ void par_exchange_halo(Grains *g, const Slab *slab)
             remember(&halo_right, &n_halo_right, i);
         }
     }
-    shift_exchange();
+    shift_exchange(-1, -1);
+    halo_from_left = last_from_left / HALO, halo_from_right = last_from_right / HALO;
     size_t copies = received.count / HALO;
     grains_reserve(g, g->n_own + copies);
     for (size_t k = 0; k < copies; k++) {
@@ -268,7 +281,7 @@ void par_refresh_halo(Grains *g, const Slab *slab)
             buffer_push(side ? &to_right : &to_left, p, MOTION);
         }
     }
-    shift_exchange();
+    shift_exchange(halo_from_left * MOTION, halo_from_right * MOTION);
     size_t copies = received.count / MOTION;
     if (g->n_own + copies != g->n)
         die(EXIT_INTERNAL, "halo of %zu grains refreshed with %zu", g->n - g->n_own, copies);

@@ -313,12 +313,12 @@ static int run_steps(Run *r)
 
         /* checks, in one reduction: the fastest grain, the first blown-up id, and the farthest
          * move of this step (their sum over steps bounds every grain's move since the regroup) */
-        double now = wall_now();
         double check[3] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
                            res.max_step};
         if (par_size() > 1) {
+            double t0 = wall_now();
             par_max_doubles(check, 3);
-            timer_add(T_TRANSFER, now);
+            timer_add(T_TRANSFER, t0);
         }
         if (check[1] > -INFINITY) {
             if (!r->domain) par_allgather_state(g);
