@@ -11,9 +11,10 @@
  *              stable at any dt, since each step multiplies the velocity error by exp(-rate dt).
  *
  * The loop around them works on blocks of grains that fit the first-level cache, in passes
- * without branches, which the compiler makes into vector code: the flow at every grain, then the
- * integrator with the checks (fastest grain, farthest move); then the rare bed, lid and
- * periodic-wrap corrections of the grains flagged. The usual sediment force law is compiled with
+ * without branches, which the compiler makes into vector code: the flow at every grain, the
+ * forces at the start of the step (the first stage of every integrator), the integrator with
+ * the checks (fastest grain, farthest move); then the rare bed, lid and periodic-wrap
+ * corrections of the grains flagged. The usual sediment force law is compiled with
  * its switches as constants (SEDIMENT_KERNEL); every other scene runs the same code reading
  * them at run time.
  */
@@ -65,13 +66,6 @@ HOT_INLINE void total_accel(const Accel *A, const double v[3], double a[3])
     a[2] = -A->rate * v[2] + A->az;
 }
 
-/* Acceleration of a grain whose flow is known (the first stage of every integrator). */
-HOT_INLINE void accel_from(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
-                           FluidSample u, const double v[3], double a[3])
-{
-    Accel A = forces_from_sample(ph, law, g, c, u, v[0], v[1], v[2]);
-    total_accel(&A, v, a);
-}
 
 HOT_INLINE void accel_at(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
                             const double x[3], const double v[3], double a[3])
@@ -115,22 +109,22 @@ HOT_INLINE void exp_step(const Accel *A, const double x[3], const double v[3], d
     }
 }
 
-/* One step of the integrator for a grain with force constants in slot c; u0 is the flow at its
- * position at the start of the step. */
+/* One step of the integrator for a grain with force constants in slot c; A0 holds the parts of
+ * its acceleration at the start of the step (the first stage of every integrator). */
 HOT_INLINE void
 step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Grains *g, size_t c,
-           FluidSample u0, double x[3], double v[3])
+           const Accel *A0, double x[3], double v[3])
 {
     const Physics *ph = &st->physics;
     const double dt = st->dt;
     double a[3];
     switch (integrator) {
     case INT_EULER:
-        accel_from(ph, law, g, c, u0, v, a);
+        total_accel(A0, v, a);
         for (int k = 0; k < 3; k++) x[k] += v[k] * dt, v[k] += a[k] * dt;
         break;
     case INT_NSV: {
-        accel_from(ph, law, g, c, u0, v, a);
+        total_accel(A0, v, a);
         const double half = st->nsv_half_term * (0.5 * dt * dt); /* no select in the loop */
         for (int k = 0; k < 3; k++) {
             v[k] += a[k] * dt;
@@ -140,7 +134,7 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     }
     case INT_VERLET: {
         double vh[3], vp[3], a1[3];
-        accel_from(ph, law, g, c, u0, v, a);
+        total_accel(A0, v, a);
         for (int k = 0; k < 3; k++) {
             vh[k] = v[k] + 0.5 * dt * a[k];
             x[k] += vh[k] * dt;
@@ -152,7 +146,7 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     }
     case INT_RK4: {
         double k1[3], k2[3], k3[3], k4[3], xs[3], v2[3], v3[3], v4[3];
-        accel_from(ph, law, g, c, u0, v, k1);
+        total_accel(A0, v, k1);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + 0.5 * dt * v[k], v2[k] = v[k] + 0.5 * dt * k1[k];
         accel_at(ph, law, g, c, xs, v2, k2);
         for (int k = 0; k < 3; k++) xs[k] = x[k] + 0.5 * dt * v2[k], v3[k] = v[k] + 0.5 * dt * k2[k];
@@ -167,8 +161,7 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     }
     case INT_EXPONENTIAL: {
         double xh[3], vh[3];
-        Accel A0 = forces_from_sample(ph, law, g, c, u0, v[0], v[1], v[2]);
-        exp_step(&A0, x, v, 0.5 * dt, xh, vh);
+        exp_step(A0, x, v, 0.5 * dt, xh, vh);
         Accel Ah = forces_eval(ph, law, g, c, xh[2], vh[0], vh[1], vh[2]);
         exp_step(&Ah, x, v, dt, x, v);
         break;
@@ -178,13 +171,14 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
 
 enum { BLOCK = 256 };
 
-/* A block's working arrays: the flow at the start of the step, the state at the start (after
- * the kicks) and which grains need a bed, lid or wrap correction, for the corrections; the new
- * state of integrators that do not write it in place. */
+/* A block's working arrays: the flow and the forces at the start of the step; the state at the
+ * start (after the kicks) and which grains need a bed, lid or wrap correction, for the
+ * corrections; the new state of integrators that do not write it in place. */
 typedef struct Block {
     double x0[BLOCK], y0[BLOCK], z0[BLOCK], vz0[BLOCK];
     double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* new state */
     double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow at the start, m/s */
+    double rate[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK]; /* the first stage's Accel */
     int64_t flagged[BLOCK]; /* as wide as a double, so that the loop stays vector code */
 } Block;
 
@@ -252,7 +246,8 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
     return res;
 }
 
-/* Advances grains lo..hi-1 (at most BLOCK of them): the flow, the integrator, the corrections. */
+/* Advances grains lo..hi-1 (at most BLOCK of them): the flow, the forces, the integrator, the
+ * corrections. */
 HOT_INLINE AdvanceResult
 advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, const int integrator,
               const ForceLaw law, const bool alike)
@@ -268,10 +263,17 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const double left = st->wrap_x ? 0.0 : -INFINITY;
     Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
     const size_t n = hi - lo;
-    /* the flow at every grain (its own loop: smaller loops make better vector code) */
+    /* the flow at every grain, then the forces at the start of the step (their own loops:
+     * smaller loops make better vector code) */
     for (size_t j = 0; j < n; j++) {
         FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, Z[lo + j]);
         b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
+    }
+    for (size_t j = 0; j < n; j++) {
+        const FluidSample u = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
+        Accel A = forces_from_sample(&st->physics, law, g, alike ? 0 : lo + j, u, VX[lo + j],
+                                     VY[lo + j], VZ[lo + j]);
+        b->rate[j] = A.rate, b->ax[j] = A.ax, b->ay[j] = A.ay, b->az[j] = A.az;
     }
     /* the integrator and the checks. One-stage integrators write the new state in place
      * (`ivdep`: the log table is not among the grains' arrays); the compiler makes no vector
@@ -286,8 +288,8 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
         const double x0[3] = {x[0], x[1], x[2]};
         b->x0[j] = x[0], b->y0[j] = x[1], b->z0[j] = x[2], b->vz0[j] = v[2];
-        const FluidSample u0 = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
-        step_grain(st, integrator, law, g, c, u0, x, v);
+        const Accel A0 = {b->rate[j], b->u_centre[j], b->ax[j], b->ay[j], b->az[j]};
+        step_grain(st, integrator, law, g, c, &A0, x, v);
         extremes_add(&e, x, x0, v);
         if (in_place) {
             X[lo + j] = x[0], Y[lo + j] = x[1], Z[lo + j] = x[2];
