@@ -27,6 +27,7 @@ void collider_init(Collider *c, const Scene *s, double largest_diameter)
     c->periodic_x = true;
     c->skin = s->collision_skin > 0 ? s->collision_skin : 0.3 * largest_diameter;
     c->reach = largest_diameter + c->skin; /* the cell size */
+    c->cells_hold = SIZE_MAX;
 }
 
 void collider_free(Collider *c)
@@ -229,7 +230,10 @@ static void list_candidates(Collider *c, const Grains *g, size_t i, long p_begin
  * run where the offsets do not wrap round. */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
-    build_cells(c, g, x_lo, x_hi);
+    /* right after collider_sort_grains the cells still hold every grain (unless halo copies
+     * were added since) */
+    if (c->cells_hold != g->n || c->origin_x != x_lo) build_cells(c, g, x_lo, x_hi);
+    c->cells_hold = SIZE_MAX;
     size_t own = hi - lo, used = 0;
     if (own + 1 > c->list_rows) {
         free(c->list_start);
@@ -390,4 +394,6 @@ void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)
     g->n = g->n_own; /* halo copies, if any, are refreshed afterwards */
     build_cells(c, g, x_lo, x_hi);
     grains_reorder(g, c->sorted, g->n);
+    for (size_t p = 0; p < g->n; p++) c->sorted[p] = p; /* the cells now list grains in order */
+    c->cells_hold = g->n;
 }

@@ -31,6 +31,7 @@ typedef struct Collider {
     size_t cells_capacity, grains_capacity;
     long *cell_start, *cell_of;
     size_t *sorted;
+    size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
     /* this step's kicks (velocity changes, m/s), only for the grains that touch another, in
      * increasing grain order: grain kick_grain[k] gets kick[k]; the first kicks_applied of them
      * have been added to the velocities */

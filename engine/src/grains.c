@@ -1,26 +1,35 @@
 #include "grains.h"
 
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "errors.h"
 
-/* Every per-grain array with its element size, so that one loop serves alloc, grow and copy. */
+/* Every per-grain array with its element size and whether it holds a force constant (derived
+ * from diameter and density), so that one loop serves alloc, grow, copy and reorder. */
 #define GRAIN_FIELDS(g)                                                                          \
-    {(void **)&(g)->id, sizeof *(g)->id}, {(void **)&(g)->x, sizeof(double)},                   \
-        {(void **)&(g)->y, sizeof(double)}, {(void **)&(g)->z, sizeof(double)},                 \
-        {(void **)&(g)->vx, sizeof(double)}, {(void **)&(g)->vy, sizeof(double)},               \
-        {(void **)&(g)->vz, sizeof(double)}, {(void **)&(g)->image_x, sizeof(int32_t)},         \
-        {(void **)&(g)->image_y, sizeof(int32_t)}, {(void **)&(g)->diameter, sizeof(double)},   \
-        {(void **)&(g)->density, sizeof(double)}, {(void **)&(g)->radius, sizeof(double)},      \
-        {(void **)&(g)->mass, sizeof(double)}, {(void **)&(g)->stokes_rate, sizeof(double)},    \
-        {(void **)&(g)->quad_rate, sizeof(double)}, {(void **)&(g)->re_per_speed, sizeof(double)}, \
-        {(void **)&(g)->lift_factor, sizeof(double)}, {(void **)&(g)->body_az, sizeof(double)}, \
-        {(void **)&(g)->magnus_factor, sizeof(double)}, {(void **)&(g)->spin_rate, sizeof(double)}
+    {(void **)&(g)->id, sizeof *(g)->id, false}, {(void **)&(g)->x, sizeof(double), false},     \
+        {(void **)&(g)->y, sizeof(double), false}, {(void **)&(g)->z, sizeof(double), false},   \
+        {(void **)&(g)->vx, sizeof(double), false}, {(void **)&(g)->vy, sizeof(double), false}, \
+        {(void **)&(g)->vz, sizeof(double), false},                                             \
+        {(void **)&(g)->image_x, sizeof(int32_t), false},                                       \
+        {(void **)&(g)->image_y, sizeof(int32_t), false},                                       \
+        {(void **)&(g)->diameter, sizeof(double), false},                                       \
+        {(void **)&(g)->density, sizeof(double), false},                                        \
+        {(void **)&(g)->radius, sizeof(double), true}, {(void **)&(g)->mass, sizeof(double), true}, \
+        {(void **)&(g)->stokes_rate, sizeof(double), true},                                     \
+        {(void **)&(g)->quad_rate, sizeof(double), true},                                       \
+        {(void **)&(g)->re_per_speed, sizeof(double), true},                                    \
+        {(void **)&(g)->lift_factor, sizeof(double), true},                                     \
+        {(void **)&(g)->body_az, sizeof(double), true},                                         \
+        {(void **)&(g)->magnus_factor, sizeof(double), true},                                   \
+        {(void **)&(g)->spin_rate, sizeof(double), true}
 
 typedef struct Field {
     void **ptr;
     size_t size;
+    bool constant;
 } Field;
 
 void grains_reserve(Grains *g, size_t capacity)
@@ -67,11 +76,21 @@ void grains_reorder(Grains *g, const size_t *order, size_t n)
     if (!scratch) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
     Field fields[] = {GRAIN_FIELDS(g)};
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
-        const char *base = *fields[k].ptr;
-        size_t size = fields[k].size, to = 0;
-        for (size_t q = 0; q < n; q++)
-            if (order[q] < n_own) memcpy(scratch + size * to++, base + size * order[q], size);
-        memcpy(*fields[k].ptr, scratch, n_own * size);
+        /* alike grains read their constants from slot 0 and every slot holds the same */
+        if (fields[k].constant && g->constants_mask == 0) continue;
+        size_t to = 0;
+        if (fields[k].size == sizeof(uint64_t)) {
+            const uint64_t *from = *fields[k].ptr;
+            uint64_t *into = (uint64_t *)(void *)scratch;
+            for (size_t q = 0; q < n; q++)
+                if (order[q] < n_own) into[to++] = from[order[q]];
+        } else {
+            const uint32_t *from = *fields[k].ptr;
+            uint32_t *into = (uint32_t *)(void *)scratch;
+            for (size_t q = 0; q < n; q++)
+                if (order[q] < n_own) into[to++] = from[order[q]];
+        }
+        memcpy(*fields[k].ptr, scratch, n_own * fields[k].size);
     }
     free(scratch);
     g->n = n_own;
