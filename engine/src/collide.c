@@ -173,7 +173,7 @@ static int axis_offsets(long n, long at, bool periodic, long out[3])
     if (periodic) {
         if (n == 1) out[k++] = 0;
         else if (n == 2) out[k++] = at, out[k++] = 1 - at;
-        else out[k++] = (at + n - 1) % n, out[k++] = at, out[k++] = (at + 1) % n;
+        else out[k++] = at == 0 ? n - 1 : at - 1, out[k++] = at, out[k++] = at == n - 1 ? 0 : at + 1;
         return k;
     }
     for (long d = -1; d <= 1; d++)
@@ -322,22 +322,29 @@ static int grain_kick(const Collider *c, const Grains *g, size_t i, const uint32
 }
 
 /* gap[p - p0] for the list entries p0..p1-1: squared centre distance minus squared contact
- * distance, negative for touching pairs. One pass of vector code over the flat list. */
-static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
+ * distance, negative for touching pairs. One pass of vector code over the flat list (compiled
+ * twice: for alike grains the contact distance is one number). */
+static inline __attribute__((always_inline)) void
+gaps(const Collider *c, const Grains *g, size_t p0, size_t p1, const bool alike)
 {
     const uint32_t *restrict owner = c->list_owner, *restrict partner = c->list;
     const double *restrict X = g->x, *restrict Y = g->y, *restrict Z = g->z, *restrict R = g->radius;
     double *restrict gap = c->gap;
-    const size_t mask = g->constants_mask;
-    const double lx = c->length[0], ly = c->length[1];
+    const double lx = c->length[0], ly = c->length[1], reach_alike = 2.0 * R[0];
     const bool periodic_x = c->periodic_x;
     for (size_t p = p0; p < p1; p++) {
         const uint32_t i = owner[p], j = partner[p];
         double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
         dx = periodic_x ? nearest_image(dx, lx) : dx;
-        double reach = R[i & mask] + R[j & mask];
+        double reach = alike ? reach_alike : R[i] + R[j];
         gap[p - p0] = dx * dx + dy * dy + dz * dz - reach * reach;
     }
+}
+
+static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
+{
+    if (g->constants_mask == 0) gaps(c, g, p0, p1, true);
+    else gaps(c, g, p0, p1, false);
 }
 
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
