@@ -12,9 +12,11 @@
  *
  * The loop around them works on blocks of grains that fit the first-level cache, in passes
  * without branches, which the compiler makes into vector code: the flow at every grain, the
- * forces at the start of the step (the first stage of every integrator), the integrator with
- * the checks (fastest grain, farthest move); then the rare bed, lid and periodic-wrap
- * corrections of the grains flagged. The usual sediment force law is compiled with
+ * forces at the start of the step (the first stage of every integrator), for verlet and
+ * exponential the point of their second evaluation and the flow and forces there, then the
+ * integrator with the checks (fastest grain, farthest move); then the rare bed, lid and
+ * periodic-wrap corrections of the grains flagged. The same integrator step serves one grain
+ * (step_grain) and the block. The usual sediment force law is compiled with
  * its switches as constants (SEDIMENT_KERNEL); every other scene runs the same code reading
  * them at run time.
  */
@@ -109,6 +111,43 @@ HOT_INLINE void exp_step(const Accel *A, const double x[3], const double v[3], d
     }
 }
 
+/* The two-stage integrators (verlet, exponential), split at their second force evaluation so
+ * that the loop over grains can take the forces of all grains between the halves: the point
+ * (xs, vs) where the second evaluation is taken, from the first (A0) ... */
+HOT_INLINE void second_stage_point(const Stepper *st, const int integrator, const Accel *A0,
+                                   const double x[3], const double v[3], double xs[3],
+                                   double vs[3])
+{
+    const double dt = st->dt;
+    if (integrator == INT_VERLET) {
+        double a[3];
+        total_accel(A0, v, a);
+        for (int k = 0; k < 3; k++) {
+            const double vh = v[k] + 0.5 * dt * a[k];
+            xs[k] = x[k] + vh * dt;
+            vs[k] = v[k] + dt * a[k];
+        }
+    } else exp_step(A0, x, v, 0.5 * dt, xs, vs);
+}
+
+/* ... and the step from both evaluations (A1 taken at that point). */
+HOT_INLINE void second_stage_step(const Stepper *st, const int integrator, const Accel *A0,
+                                  const Accel *A1, double x[3], double v[3])
+{
+    const double dt = st->dt;
+    if (integrator == INT_VERLET) {
+        double a[3], a1[3], vh[3], vp[3];
+        total_accel(A0, v, a);
+        for (int k = 0; k < 3; k++) {
+            vh[k] = v[k] + 0.5 * dt * a[k];
+            x[k] += vh[k] * dt;
+            vp[k] = v[k] + dt * a[k];
+        }
+        total_accel(A1, vp, a1);
+        for (int k = 0; k < 3; k++) v[k] = vh[k] + 0.5 * dt * a1[k];
+    } else exp_step(A1, x, v, dt, x, v);
+}
+
 /* One step of the integrator for a grain with force constants in slot c; A0 holds the parts of
  * its acceleration at the start of the step (the first stage of every integrator). */
 HOT_INLINE void
@@ -132,16 +171,12 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
         }
         break;
     }
-    case INT_VERLET: {
-        double vh[3], vp[3], a1[3];
-        total_accel(A0, v, a);
-        for (int k = 0; k < 3; k++) {
-            vh[k] = v[k] + 0.5 * dt * a[k];
-            x[k] += vh[k] * dt;
-            vp[k] = v[k] + dt * a[k];
-        }
-        accel_at(ph, law, g, c, x, vp, a1);
-        for (int k = 0; k < 3; k++) v[k] = vh[k] + 0.5 * dt * a1[k];
+    case INT_VERLET:
+    case INT_EXPONENTIAL: {
+        double xs[3], vs[3];
+        second_stage_point(st, integrator, A0, x, v, xs, vs);
+        const Accel A1 = forces_eval(ph, law, g, c, xs[2], vs[0], vs[1], vs[2]);
+        second_stage_step(st, integrator, A0, &A1, x, v);
         break;
     }
     case INT_RK4: {
@@ -159,17 +194,15 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
         }
         break;
     }
-    case INT_EXPONENTIAL: {
-        double xh[3], vh[3];
-        exp_step(A0, x, v, 0.5 * dt, xh, vh);
-        Accel Ah = forces_eval(ph, law, g, c, xh[2], vh[0], vh[1], vh[2]);
-        exp_step(&Ah, x, v, dt, x, v);
-        break;
-    }
     }
 }
 
 enum { BLOCK = 256 };
+
+/* The parts of the acceleration (Accel) of every grain of a block. */
+typedef struct BlockAccel {
+    double rate[BLOCK], ufx[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK];
+} BlockAccel;
 
 /* A block's working arrays: the flow and the forces at the start of the step; the state at the
  * start (after the kicks) and which grains need a bed, lid or wrap correction, for the
@@ -177,8 +210,9 @@ enum { BLOCK = 256 };
 typedef struct Block {
     double x0[BLOCK], y0[BLOCK], z0[BLOCK], vz0[BLOCK];
     double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* new state */
-    double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow at the start, m/s */
-    double rate[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK]; /* the first stage's Accel */
+    double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow, m/s */
+    BlockAccel first, second; /* the forces at the start and at a two-stage integrator's
+                                 second point (whose position and velocity sit in z, vx, ...) */
     int64_t flagged[BLOCK]; /* as wide as a double, so that the loop stays vector code */
 } Block;
 
@@ -246,6 +280,29 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
     return res;
 }
 
+/* The forces on the n grains of a block at heights z[j] with velocities (vx, vy, vz)[j]: the
+ * flow, then the forces, in two loops (smaller loops make better vector code). */
+HOT_INLINE void block_forces(const Stepper *st, const ForceLaw law, const Grains *g, size_t lo,
+                             size_t n, const bool alike, const double *z, const double *vx,
+                             const double *vy, const double *vz, Block *b, BlockAccel *out)
+{
+    for (size_t j = 0; j < n; j++) {
+        FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, z[j]);
+        b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
+    }
+    for (size_t j = 0; j < n; j++) {
+        const FluidSample u = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
+        Accel A = forces_from_sample(&st->physics, law, g, alike ? 0 : lo + j, u, vx[j], vy[j], vz[j]);
+        out->rate[j] = A.rate, out->ufx[j] = A.ufx, out->ax[j] = A.ax, out->ay[j] = A.ay;
+        out->az[j] = A.az;
+    }
+}
+
+HOT_INLINE Accel block_accel(const BlockAccel *a, size_t j)
+{
+    return (Accel){a->rate[j], a->ufx[j], a->ax[j], a->ay[j], a->az[j]};
+}
+
 /* Advances grains lo..hi-1 (at most BLOCK of them): the flow, the forces, the integrator, the
  * corrections. */
 HOT_INLINE AdvanceResult
@@ -263,23 +320,26 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const double left = st->wrap_x ? 0.0 : -INFINITY;
     Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
     const size_t n = hi - lo;
-    /* the flow at every grain, then the forces at the start of the step (their own loops:
-     * smaller loops make better vector code) */
-    for (size_t j = 0; j < n; j++) {
-        FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, Z[lo + j]);
-        b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
+    /* the forces at the start of the step; for two-stage integrators also the point of the
+     * second evaluation and the forces there */
+    block_forces(st, law, g, lo, n, alike, Z + lo, VX + lo, VY + lo, VZ + lo, b, &b->first);
+    const bool two_stage = integrator == INT_VERLET || integrator == INT_EXPONENTIAL;
+    if (two_stage) {
+        for (size_t j = 0; j < n; j++) {
+            const double x[3] = {X[lo + j], Y[lo + j], Z[lo + j]};
+            const double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
+            const Accel A0 = block_accel(&b->first, j);
+            double xs[3], vs[3];
+            second_stage_point(st, integrator, &A0, x, v, xs, vs);
+            b->z[j] = xs[2], b->vx[j] = vs[0], b->vy[j] = vs[1], b->vz[j] = vs[2];
+        }
+        block_forces(st, law, g, lo, n, alike, b->z, b->vx, b->vy, b->vz, b, &b->second);
     }
-    for (size_t j = 0; j < n; j++) {
-        const FluidSample u = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
-        Accel A = forces_from_sample(&st->physics, law, g, alike ? 0 : lo + j, u, VX[lo + j],
-                                     VY[lo + j], VZ[lo + j]);
-        b->rate[j] = A.rate, b->ax[j] = A.ax, b->ay[j] = A.ay, b->az[j] = A.az;
-    }
-    /* the integrator and the checks. One-stage integrators write the new state in place
-     * (`ivdep`: the log table is not among the grains' arrays); the compiler makes no vector
-     * code of the later stages of the others when the loop also stores into the grains'
-     * arrays, so they write into the block, copied back after */
-    const bool in_place = integrator_stages(integrator) == 1;
+    /* the integrator and the checks. One- and two-stage integrators write the new state in
+     * place (`ivdep`: the log table is not among the grains' arrays); the compiler makes no
+     * vector code of rk4's later stages when the loop also stores into the grains' arrays, so
+     * it writes into the block, copied back after */
+    const bool in_place = integrator != INT_RK4;
     Extremes e = {0, 0};
 #pragma GCC ivdep
     for (size_t j = 0; j < n; j++) {
@@ -288,8 +348,11 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
         const double x0[3] = {x[0], x[1], x[2]};
         b->x0[j] = x[0], b->y0[j] = x[1], b->z0[j] = x[2], b->vz0[j] = v[2];
-        const Accel A0 = {b->rate[j], b->u_centre[j], b->ax[j], b->ay[j], b->az[j]};
-        step_grain(st, integrator, law, g, c, &A0, x, v);
+        const Accel A0 = block_accel(&b->first, j);
+        if (two_stage) {
+            const Accel A1 = block_accel(&b->second, j);
+            second_stage_step(st, integrator, &A0, &A1, x, v);
+        } else step_grain(st, integrator, law, g, c, &A0, x, v);
         extremes_add(&e, x, x0, v);
         if (in_place) {
             X[lo + j] = x[0], Y[lo + j] = x[1], Z[lo + j] = x[2];
