@@ -286,10 +286,10 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
         double t1 = wall_now();
         if (needed > collided) collide_range(c, g, collided, needed), collided = needed;
         collider_apply_kicks(c, g, start, end);
-        double t3 = wall_now();
-        timer_seconds[T_COLLIDE] += t3 - t1;
+        double t2 = wall_now();
+        timer_seconds[T_COLLIDE] += t2 - t1;
         advance_merge(&res, advance_grains(&r->stepper, g, start, end));
-        timer_add(T_ADVANCE, t3);
+        timer_add(T_ADVANCE, t2);
     }
     return res;
 }
