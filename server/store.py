@@ -121,9 +121,16 @@ class Store:
             db.close()
 
     # runs
+    # A run's `created` is taken while the insert holds the write lock, so that the queue's order
+    # (oldest created first) is the order in which runs became visible to the runner: a run
+    # stamped earlier but inserted later would otherwise be "older" than one already started.
+
     def add(self, run: Run) -> None:
         with self._db() as db:
+            db.execute("BEGIN IMMEDIATE")
+            run.created = time.time()
             _insert(db, run)
+            db.execute("COMMIT")
 
     def add_if_under_cap(self, run: Run, cap: int) -> bool:
         """Insert the run unless its owner already has `cap` queued or running runs."""
@@ -136,6 +143,7 @@ class Store:
             if active >= cap:
                 db.execute("ROLLBACK")
                 return False
+            run.created = time.time()
             _insert(db, run)
             db.execute("COMMIT")
             return True

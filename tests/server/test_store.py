@@ -65,6 +65,25 @@ def test_cap_holds_under_concurrent_inserts(tmp_path: Path) -> None:
     assert store.add_if_under_cap(run(100, owner="ben"), 3)
 
 
+def test_created_follows_the_order_runs_became_visible(tmp_path: Path) -> None:
+    """The queue runs oldest first by `created`: a run stamped before another but inserted after
+    it must not count as older (the runner may already have started the other)."""
+    store = Store(tmp_path / "db.sqlite3")
+    stale = [run(i, owner=f"s{i}") for i in range(16)]
+    for i, r in enumerate(stale):
+        r.created = 1000.0 - i  # stamped in the reverse of any insertion order
+    threads = [threading.Thread(target=store.add_if_under_cap, args=(r, 3)) for r in stale]
+    threads += [threading.Thread(target=store.add, args=(run(50 + i),)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    with sqlite3.connect(tmp_path / "db.sqlite3") as db:
+        created = [c for (c,) in db.execute("SELECT created FROM runs ORDER BY rowid")]
+    assert len(created) == 20 and created == sorted(created)
+    assert created[0] > 1000.0  # taken at the insert, not the caller's
+
+
 def test_sessions(tmp_path: Path) -> None:
     store = Store(tmp_path / "db.sqlite3")
     store.add_session("tok", "ana")
