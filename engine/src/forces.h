@@ -35,6 +35,13 @@ typedef struct ForceLaw {
 static const ForceLaw sediment_law __attribute__((unused)) = {PROFILE_LOG, DRAG_SCHILLER_NAUMANN,
                                                               true, false, false};
 
+/* Whether a scene's law is the sediment law (spin decay only matters with the Magnus force). */
+static inline bool is_sediment_law(const ForceLaw *law)
+{
+    return law->profile == sediment_law.profile && law->drag == sediment_law.drag &&
+           law->lift == sediment_law.lift && law->magnus == sediment_law.magnus;
+}
+
 typedef struct Physics {
     Fluid fluid;
     ForceLaw law;

@@ -403,8 +403,7 @@ SEDIMENT_KERNEL(sediment_exponential_mixed, INT_EXPONENTIAL, false)
 static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
 {
     const ForceLaw *law = &st->physics.law;
-    if (law->profile != sediment_law.profile || law->drag != sediment_law.drag ||
-        law->lift != sediment_law.lift || law->magnus != sediment_law.magnus)
+    if (!is_sediment_law(law))
         return advance_any;
     const bool alike = g->constants_mask == 0;
     switch (st->integrator) {

@@ -155,9 +155,7 @@ int main(int argc, char **argv)
     g.constants_mask = 0;
     Stepper st;
     stepper_init(&st, &scene);
-    const ForceLaw *is = &st.physics.law;
-    const bool sediment = is->profile == sediment_law.profile && is->drag == sediment_law.drag &&
-                          is->lift == sediment_law.lift && is->magnus == sediment_law.magnus;
+    const bool sediment = is_sediment_law(&st.physics.law);
     const size_t n = g.n;
     /* grains slower than the flow, so that drag and lift do work */
     for (size_t i = 0; i < n; i++)
