@@ -6,12 +6,13 @@
 
 #include "errors.h"
 
-enum { MAX_CONTACTS = 64 };
-
-typedef struct Contact {
+/* One grain's share of one contact: grain `grain` (index) gets velocity change dv (m/s) from
+ * its contact with the grain whose id is `partner`. */
+typedef struct PairKick {
+    size_t grain;
     int64_t partner;
     double dv[3];
-} Contact;
+} PairKick;
 
 void collider_init(Collider *c, const Scene *s, double largest_diameter)
 {
@@ -35,8 +36,9 @@ void collider_free(Collider *c)
     free(c->cell_start);
     free(c->cell_of);
     free(c->sorted);
-    free(c->kick_grain);
-    free(c->kick);
+    free(c->pending);
+    free(c->batch);
+    free(c->batch_start);
     free(c->list);
     free(c->list_owner);
     free(c->gap);
@@ -52,10 +54,18 @@ double soft_contact_time(const Collider *c, double smallest_mass)
 }
 
 
-/* Velocity change of grain a from its contact with grain b, or 0 when they do not touch.
- * The pair is always evaluated lower id first, so a and b get exactly opposite impulses. */
-static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t b, double dv[3],
-                            double *overlap)
+/* The contact of grains a and b from the state at the start of the step. It is always worked
+ * out lower id first, so that both grains get exactly opposite impulses whichever of them asks.
+ * Returns 0 when they do not touch. */
+typedef struct PairContact {
+    size_t lo, hi;          /* the grain with the lower id, the one with the higher */
+    double n[3];            /* unit normal from lo to hi */
+    double impulse;         /* N s along n on hi (and -impulse on lo); 0 if they separate */
+    double overlap;         /* m */
+} PairContact;
+
+static inline int pair_contact(const Collider *c, const Grains *g, size_t a, size_t b,
+                               PairContact *out)
 {
     /* quick rejection from a's side (symmetric in a and b, so both sides agree) */
     double qx = g->x[b] - g->x[a], qy = g->y[b] - g->y[a], qz = g->z[b] - g->z[a];
@@ -72,11 +82,10 @@ static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t
     double dist2 = dx * dx + dy * dy + dz * dz;
     if (dist2 >= reach * reach || dist2 == 0.0) return 0;
     double dist = sqrt(dist2);
-    double nx = dx / dist, ny = dy / dist, nz = dz / dist; /* unit normal from lo to hi */
+    double nx = dx / dist, ny = dy / dist, nz = dz / dist;
     double vn = (g->vx[lo] - g->vx[hi]) * nx + (g->vy[lo] - g->vy[hi]) * ny +
                 (g->vz[lo] - g->vz[hi]) * nz; /* > 0: approaching */
     double m_lo = g->mass[lo & mask], m_hi = g->mass[hi & mask], reduced = m_lo * m_hi / (m_lo + m_hi);
-    *overlap = reach - dist;
     double impulse = 0.0;
     if (c->model == COLLIDE_HARD) {
         if (vn > 0.0) impulse = (1.0 + c->restitution) * reduced * vn;
@@ -85,9 +94,24 @@ static inline int pair_kick(const Collider *c, const Grains *g, size_t a, size_t
                        2.0 * c->damping_ratio * sqrt(c->stiffness * reduced) * vn;
         if (force > 0.0) impulse = force * c->dt;
     }
-    double sign = a == lo ? -1.0 / m_lo : 1.0 / m_hi;
-    dv[0] = sign * impulse * nx, dv[1] = sign * impulse * ny, dv[2] = sign * impulse * nz;
+    *out = (PairContact){lo, hi, {nx, ny, nz}, impulse, reach - dist};
     return 1;
+}
+
+/* Records grain a's share of contact p (a is p->lo or p->hi) for collider_apply_kicks. */
+static void add_share(Collider *c, const Grains *g, const PairContact *p, size_t a)
+{
+    if (c->pending_count == c->pending_capacity) {
+        c->pending_capacity = 2 * c->pending_capacity + 256;
+        c->pending = realloc(c->pending, c->pending_capacity * sizeof *c->pending);
+        if (!c->pending) die(EXIT_INTERNAL, "out of memory for collisions");
+    }
+    const size_t mask = g->constants_mask;
+    double sign = a == p->lo ? -1.0 / g->mass[p->lo & mask] : 1.0 / g->mass[p->hi & mask];
+    PairKick *k = &c->pending[c->pending_count++];
+    k->grain = a;
+    k->partner = g->id[a == p->lo ? p->hi : p->lo];
+    for (int d = 0; d < 3; d++) k->dv[d] = sign * p->impulse * p->n[d];
 }
 
 /* The cell of grain i, clamped to the grid: a grain outside it (below the bed, or a skin out
@@ -181,58 +205,65 @@ static int axis_offsets(long n, long at, bool periodic, long out[3])
     return k;
 }
 
-static int by_partner(const void *a, const void *b)
+/* Reserves room for `more` list entries after the first `used`. */
+static void list_reserve(Collider *c, size_t used, size_t more)
 {
-    int64_t x = ((const Contact *)a)->partner, y = ((const Contact *)b)->partner;
-    return (x > y) - (x < y);
+    if (used + more <= c->list_capacity) return;
+    c->list_capacity = 2 * (used + more) + 1024;
+    c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
+    c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
+    if (!c->list || !c->list_owner) die(EXIT_INTERNAL, "out of memory for the neighbour list");
 }
 
-static int add_contact(const Collider *c, const Grains *g, size_t i, size_t j, Contact *list,
-                       int n, double *max_overlap)
+/* Appends to the list every grain j among sorted[p_begin..p_end) within contact distance plus
+ * the skin of grain i, if the pair belongs in i's half of the list (`keep_below`: j < i may be
+ * kept, since it is not advanced here). No branches: every candidate is written, and the count
+ * moves on for those kept (the tests are hard to predict). Returns the new count. */
+static size_t list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
+                              size_t used, size_t lo, size_t hi)
 {
-    double dv[3], overlap;
-    if (!pair_kick(c, g, i, j, dv, &overlap)) return n;
-    if (n == MAX_CONTACTS) die(EXIT_INTERNAL, "grain %lld touches more than %d others",
-                               (long long)g->id[i], MAX_CONTACTS);
-    if (overlap > *max_overlap) *max_overlap = overlap;
-    list[n].partner = g->id[j];
-    memcpy(list[n].dv, dv, sizeof dv);
-    return n + 1;
-}
-
-/* Adds to grain i's list every grain among sorted[p_begin..p_end) within contact distance plus
- * the skin. */
-static void list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
-                            size_t *used)
-{
-    const size_t mask = g->constants_mask;
+    if (p_end <= p_begin) return used;
+    list_reserve(c, used, (size_t)(p_end - p_begin));
+    const size_t mask = g->constants_mask, *restrict sorted = c->sorted;
+    uint32_t *restrict owner = c->list_owner, *restrict partner = c->list;
     const double xi = g->x[i], yi = g->y[i], zi = g->z[i], ri = g->radius[i & mask] + c->skin;
+    const double lx = c->length[0], ly = c->length[1];
     for (long p = p_begin; p < p_end; p++) {
-        size_t j = c->sorted[p];
-        double dx = g->x[j] - xi, dy = nearest_image(g->y[j] - yi, c->length[1]), dz = g->z[j] - zi;
-        if (c->periodic_x) dx = nearest_image(dx, c->length[0]);
-        double range = ri + g->radius[j & mask];
-        if (dx * dx + dy * dy + dz * dz >= range * range || j == i) continue;
-        if (*used == c->list_capacity) {
-            c->list_capacity = 2 * c->list_capacity + 1024;
-            c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
-            c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
-            if (!c->list || !c->list_owner) die(EXIT_INTERNAL, "out of memory for the neighbour list");
-        }
-        c->list_owner[*used] = (uint32_t)i;
-        c->list[(*used)++] = (uint32_t)j;
+        const size_t j = sorted[p];
+        double dx = g->x[j] - xi, dy = nearest_image(g->y[j] - yi, ly), dz = g->z[j] - zi;
+        dx = c->periodic_x ? nearest_image(dx, lx) : dx;
+        const double range = ri + g->radius[j & mask];
+        const bool near = dx * dx + dy * dy + dz * dz < range * range;
+        owner[used] = (uint32_t)i, partner[used] = (uint32_t)j;
+        used += near & ((j > i) | (j < lo) | (j >= hi));
     }
+    return used;
 }
 
-/* The neighbour list: for each grain of [lo, hi), every grain within contact distance plus the
- * skin, found with the cells. Valid until some grain has moved half a skin. Along the axis that
- * varies fastest, neighbouring cells are neighbours in memory, so their grains are scanned as one
- * run where the offsets do not wrap round. */
+/* The candidates of grain i in sorted[p_begin..p_end): when the cells list the grains in the
+ * order they are stored (`in_order`), sorted[p] = p, and the ones i's half of the list never
+ * keeps (lo <= j <= i) are not even looked at. */
+static size_t scan_run(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
+                       size_t used, size_t lo, size_t hi, bool in_order)
+{
+    if (!in_order) return list_candidates(c, g, i, p_begin, p_end, used, lo, hi);
+    const long below = p_end < (long)lo ? p_end : (long)lo, above = (long)i + 1;
+    if (p_begin < below) used = list_candidates(c, g, i, p_begin, below, used, lo, hi);
+    return list_candidates(c, g, i, p_begin > above ? p_begin : above, p_end, used, lo, hi);
+}
+
+/* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
+ * distance plus the skin, listed once, at the grain of lower index; a partner outside [lo, hi)
+ * (a halo copy, or a grain another rank advances) is listed at the grain inside. Valid until
+ * some grain has moved half a skin. Along the axis that varies fastest, neighbouring cells are
+ * neighbours in memory, so their grains are scanned as one run where the offsets do not wrap
+ * round. */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
-    /* right after collider_sort_grains the cells still hold every grain (unless halo copies
-     * were added since) */
-    if (c->cells_hold != g->n || c->origin_x != x_lo) build_cells(c, g, x_lo, x_hi);
+    /* right after collider_sort_grains the cells still hold every grain, in order (unless halo
+     * copies were added since) */
+    const bool in_order = c->cells_hold == g->n && c->origin_x == x_lo;
+    if (!in_order) build_cells(c, g, x_lo, x_hi);
     c->cells_hold = SIZE_MAX;
     size_t own = hi - lo, used = 0;
     if (own + 1 > c->list_rows) {
@@ -244,6 +275,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     const bool periodic[3] = {c->periodic_x, true, false};
     const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
     const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
+    const long *start = c->cell_start;
     for (size_t i = lo; i < hi; i++) {
         c->list_start[i - lo] = used;
         long at[3], off[3][3];
@@ -256,25 +288,19 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
             for (int b = 0; b < count[mid]; b++) {
                 const long base = off[slow][a] * c->stride[slow] + off[mid][b] * c->stride[mid];
                 if (run) {
-                    list_candidates(c, g, i, c->cell_start[base + off[fast][0]],
-                                    c->cell_start[base + off[fast][count[fast] - 1] + 1], &used);
+                    used = scan_run(c, g, i, start[base + off[fast][0]],
+                                    start[base + off[fast][count[fast] - 1] + 1], used, lo, hi,
+                                    in_order);
                     continue;
                 }
                 for (int k = 0; k < count[fast]; k++) {
                     const long cell = base + off[fast][k];
-                    list_candidates(c, g, i, c->cell_start[cell], c->cell_start[cell + 1], &used);
+                    used = scan_run(c, g, i, start[cell], start[cell + 1], used, lo, hi, in_order);
                 }
             }
     }
     c->list_start[own] = used;
-    /* the span: the farthest apart two listed partners that are both advanced here lie */
-    size_t span = 0;
-    for (size_t p = 0; p < used; p++) {
-        const size_t i = c->list_owner[p], j = c->list[p];
-        if (j >= lo && j < hi && (j > i ? j - i : i - j) > span) span = j > i ? j - i : i - j;
-    }
     c->list_lo = lo, c->list_hi = hi;
-    c->span = span;
     c->list_valid = true;
     c->rebuilds++;
 }
@@ -284,98 +310,79 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
 {
     if (c->search == SEARCH_CELLS) {
         if (!c->list_valid || c->list_lo != lo || c->list_hi != hi) build_list(c, g, lo, hi, x_lo, x_hi);
+        c->span = 0; /* a pair is listed at its lower grain: its higher one is not advanced yet */
     } else c->span = hi - lo; /* all pairs: every grain is a partner of every other */
-    c->kicks = c->kicks_applied = 0;
-}
-
-static void add_kick(Collider *c, size_t i, const double kick[3])
-{
-    if (c->kicks == c->kicks_capacity) {
-        c->kicks_capacity = 2 * c->kicks_capacity + 256;
-        c->kick_grain = realloc(c->kick_grain, c->kicks_capacity * sizeof *c->kick_grain);
-        c->kick = realloc(c->kick, c->kicks_capacity * sizeof *c->kick);
-        if (!c->kick_grain || !c->kick) die(EXIT_INTERNAL, "out of memory for collisions");
-    }
-    c->kick_grain[c->kicks] = i;
-    memcpy(c->kick[c->kicks++], kick, 3 * sizeof(double));
+    c->pending_count = 0;
 }
 
 enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
 
-/* Kick of grain i from the touching partners given (all pairs: every other grain), summed in
- * partner-id order. Returns the number of contacts. */
-static int grain_kick(const Collider *c, const Grains *g, size_t i, const uint32_t *partners,
-                      size_t count, double kick[3], double *max_overlap)
-{
-    Contact list[MAX_CONTACTS];
-    int n = 0;
-    if (partners)
-        for (size_t k = 0; k < count; k++) n = add_contact(c, g, i, partners[k], list, n, max_overlap);
-    else /* all pairs: the lesson's loop */
-        for (size_t j = 0; j < g->n; j++)
-            if (j != i) n = add_contact(c, g, i, j, list, n, max_overlap);
-    if (n > 1) qsort(list, (size_t)n, sizeof list[0], by_partner);
-    kick[0] = kick[1] = kick[2] = 0.0;
-    for (int k = 0; k < n; k++)
-        kick[0] += list[k].dv[0], kick[1] += list[k].dv[1], kick[2] += list[k].dv[2];
-    return n;
-}
-
-/* gap[p - p0] for the list entries p0..p1-1: squared centre distance minus squared contact
+/* gap[p] for the list entries p of [0, n): squared centre distance minus squared contact
  * distance, negative for touching pairs. One pass of vector code over the flat list (compiled
- * twice: for alike grains the contact distance is one number). */
+ * twice: for alike grains the contact distance is one number). The arrays come in as restrict
+ * parameters: that is the promise the compiler needs before it gathers from the grains' arrays
+ * while storing into gap. */
 static inline __attribute__((always_inline)) void
-gaps(const Collider *c, const Grains *g, size_t p0, size_t p1, const bool alike)
+gaps(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
+     const double *restrict X, const double *restrict Y, const double *restrict Z,
+     const double *restrict R, double *restrict gap, double lx, double ly, bool periodic_x,
+     const bool alike)
 {
-    const uint32_t *restrict owner = c->list_owner, *restrict partner = c->list;
-    const double *restrict X = g->x, *restrict Y = g->y, *restrict Z = g->z, *restrict R = g->radius;
-    double *restrict gap = c->gap;
-    const double lx = c->length[0], ly = c->length[1], reach_alike = 2.0 * R[0];
-    const bool periodic_x = c->periodic_x;
-    for (size_t p = p0; p < p1; p++) {
+    const double reach_alike = 2.0 * R[0];
+    for (size_t p = 0; p < n; p++) {
         const uint32_t i = owner[p], j = partner[p];
         double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
         dx = periodic_x ? nearest_image(dx, lx) : dx;
         double reach = alike ? reach_alike : R[i] + R[j];
-        gap[p - p0] = dx * dx + dy * dy + dz * dz - reach * reach;
+        gap[p] = dx * dx + dy * dy + dz * dz - reach * reach;
     }
 }
 
 static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
 {
-    if (g->constants_mask == 0) gaps(c, g, p0, p1, true);
-    else gaps(c, g, p0, p1, false);
+    const size_t n = p1 - p0;
+    const uint32_t *owner = c->list_owner + p0, *partner = c->list + p0;
+    const double lx = c->length[0], ly = c->length[1];
+    if (g->constants_mask == 0)
+        gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, true);
+    else gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, false);
+}
+
+/* Grain a's share of its contact with b, if they touch; both shares when both grains are
+ * advanced here (`both`). Returns the shares recorded. */
+static int contact_shares(Collider *c, const Grains *g, size_t a, size_t b, bool both,
+                          double *max_overlap)
+{
+    PairContact p;
+    if (!pair_contact(c, g, a, b, &p)) return 0;
+    if (p.overlap > *max_overlap) *max_overlap = p.overlap;
+    add_share(c, g, &p, a);
+    if (both) add_share(c, g, &p, b);
+    return both ? 2 : 1;
 }
 
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
 {
-    const size_t lo = c->list_lo;
     long contacts = 0;
-    double max_overlap = 0.0, kick[3];
-    if (c->search != SEARCH_CELLS) {
-        for (size_t i = from; i < to; i++) {
-            int n = grain_kick(c, g, i, NULL, 0, kick, &max_overlap);
-            if (n > 0) add_kick(c, i, kick);
-            contacts += n;
-        }
+    double max_overlap = 0.0;
+    if (c->search != SEARCH_CELLS) { /* all pairs: the lesson's loop, every grain on its own */
+        for (size_t i = from; i < to; i++)
+            for (size_t j = 0; j < g->n; j++)
+                if (j != i) contacts += contact_shares(c, g, i, j, false, &max_overlap);
     } else {
-        /* touching pairs are rare: find them with the vector pass, then work out the kicks of
-         * the grains that have one from all their listed partners */
+        /* touching pairs are rare: find them with the vector pass, then work out their kicks */
         if (!c->gap && !(c->gap = malloc(GAP_BATCH * sizeof *c->gap)))
             die(EXIT_INTERNAL, "out of memory for collisions");
+        const size_t lo = c->list_lo, hi = c->list_hi;
         const size_t first = c->list_start[from - lo], last = c->list_start[to - lo];
-        size_t done_owner = SIZE_MAX;
         for (size_t p0 = first; p0 < last; p0 += GAP_BATCH) {
             const size_t p1 = last - p0 > GAP_BATCH ? p0 + GAP_BATCH : last;
             list_gaps(c, g, p0, p1);
             for (size_t p = p0; p < p1; p++) {
-                const size_t i = c->list_owner[p];
-                if (!(c->gap[p - p0] < 0.0) || i == done_owner) continue;
-                const size_t start = c->list_start[i - lo], end = c->list_start[i - lo + 1];
-                int n = grain_kick(c, g, i, c->list + start, end - start, kick, &max_overlap);
-                if (n > 0) add_kick(c, i, kick);
-                contacts += n;
-                done_owner = i;
+                if (!(c->gap[p - p0] < 0.0)) continue;
+                const size_t j = c->list[p];
+                contacts += contact_shares(c, g, c->list_owner[p], j, j >= lo && j < hi,
+                                           &max_overlap);
             }
         }
     }
@@ -383,15 +390,62 @@ void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
     if (max_overlap > c->max_overlap_seen) c->max_overlap_seen = max_overlap;
 }
 
+/* Insertion sort of one grain's few shares by partner id. */
+static void sort_by_partner(PairKick *k, size_t n)
+{
+    for (size_t a = 1; a < n; a++) {
+        PairKick t = k[a];
+        size_t b = a;
+        for (; b > 0 && k[b - 1].partner > t.partner; b--) k[b] = k[b - 1];
+        k[b] = t;
+    }
+}
+
 void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
 {
-    size_t k = c->kicks_applied;
-    for (; k < c->kicks && c->kick_grain[k] < end; k++) {
-        const size_t i = c->kick_grain[k];
-        if (i < start) continue;
-        g->vx[i] += c->kick[k][0], g->vy[i] += c->kick[k][1], g->vz[i] += c->kick[k][2];
+    /* the shares of grains start..end-1 go to the batch, grouped by grain (counting sort), the
+     * others stay pending */
+    const size_t n = end - start;
+    if (n + 1 > c->batch_rows) {
+        free(c->batch_start);
+        c->batch_rows = n + 1;
+        c->batch_start = malloc(c->batch_rows * sizeof *c->batch_start);
+        if (!c->batch_start) die(EXIT_INTERNAL, "out of memory for collisions");
     }
-    c->kicks_applied = k;
+    size_t *at = c->batch_start, taken = 0, kept = 0;
+    memset(at, 0, (n + 1) * sizeof *at);
+    for (size_t k = 0; k < c->pending_count; k++) {
+        const size_t i = c->pending[k].grain;
+        if (i >= start && i < end) at[i - start + 1]++, taken++;
+    }
+    if (taken == 0) return;
+    if (taken > c->batch_capacity) {
+        free(c->batch);
+        c->batch_capacity = 2 * taken;
+        c->batch = malloc(c->batch_capacity * sizeof *c->batch);
+        if (!c->batch) die(EXIT_INTERNAL, "out of memory for collisions");
+    }
+    for (size_t j = 0; j < n; j++) at[j + 1] += at[j];
+    for (size_t k = 0; k < c->pending_count; k++) {
+        const PairKick *s = &c->pending[k];
+        if (s->grain >= start && s->grain < end) c->batch[at[s->grain - start]++] = *s;
+        else c->pending[kept++] = *s;
+    }
+    c->pending_count = kept;
+    /* each grain sums its shares in partner-id order, from zero, so the sum does not depend on
+     * the order they were found in */
+    size_t from = 0;
+    for (size_t j = 0; j < n; j++) {
+        const size_t to = at[j]; /* the fill pointers end where the next grain begins */
+        if (to == from) continue;
+        sort_by_partner(c->batch + from, to - from);
+        double kick[3] = {0.0, 0.0, 0.0};
+        for (size_t k = from; k < to; k++)
+            for (int d = 0; d < 3; d++) kick[d] += c->batch[k].dv[d];
+        const size_t i = start + j;
+        g->vx[i] += kick[0], g->vy[i] += kick[1], g->vz[i] += kick[2];
+        from = to;
+    }
 }
 
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)

@@ -1,8 +1,9 @@
 /* collide.h: grain-grain collisions, found with linked cells or by checking all pairs.
  *
  * All impulses (or soft-contact kicks) of a step are computed from the state at its start, each
- * pair in the order lower id first, and each grain sums its partners' shares in partner-id order. So the result does not depend on how grains are stored or split over ranks:
- * serial, replicated and domain runs agree to round-off, and cells and all-pairs agree exactly. */
+ * pair in the order lower id first, and each grain sums its partners' shares in partner-id
+ * order. So the result does not depend on how grains are stored or split over ranks: serial,
+ * replicated and domain runs agree to round-off, and cells and all-pairs agree exactly. */
 #ifndef SEDSIM_COLLIDE_H
 #define SEDSIM_COLLIDE_H
 
@@ -32,21 +33,25 @@ typedef struct Collider {
     long *cell_start, *cell_of;
     size_t *sorted;
     size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
-    /* this step's kicks (velocity changes, m/s), only for the grains that touch another, in
-     * increasing grain order: grain kick_grain[k] gets kick[k]; the first kicks_applied of them
-     * have been added to the velocities */
-    size_t kicks, kicks_applied, kicks_capacity;
-    size_t *kick_grain;
-    double (*kick)[3];
-    /* the neighbour list of grains list_lo..list_hi-1: entry p pairs grain list_owner[p] with
-     * grain list[p]; grain i's entries are list_start[i - lo] .. list_start[i - lo + 1] - 1 */
+    /* this step's kicks: each grain's share of each contact, pending until its grain is
+     * advanced (collider_apply_kicks sums them per grain, in partner-id order) */
+    size_t pending_count, pending_capacity;
+    struct PairKick *pending;
+    size_t batch_capacity, batch_rows;
+    struct PairKick *batch;    /* scratch: the shares of the grains being advanced, by grain */
+    size_t *batch_start;
+    /* the neighbour list of grains list_lo..list_hi-1, each pair listed once: entry p pairs
+     * grain list_owner[p] with grain list[p], where list[p] > list_owner[p] or list[p] lies
+     * outside list_lo..list_hi-1; grain i's entries are list_start[i - lo] ..
+     * list_start[i - lo + 1] - 1 */
     bool list_valid;
     size_t list_lo, list_hi, list_rows, list_capacity;
     size_t *list_start;
     uint32_t *list, *list_owner; /* 32 bits: sedsim holds at most 2e7 grains */
     double *gap;               /* scratch: squared distance minus squared contact distance */
-    /* the largest |i - j| of listed partners that are both advanced in [lo, hi): a grain may be
-     * advanced once every grain up to this many places after it has its kick */
+    /* a grain may be advanced once the grains up to this many places after it are collided:
+     * 0 with the neighbour list (a pair is found at its lower grain, which is collided first),
+     * every grain with all pairs */
     size_t span;
     long rebuilds;
     /* what the collisions found so far: touching (grain, partner) pairs summed over steps (each
@@ -70,8 +75,9 @@ enum { KICK_CHUNK = 512 };
  * when it is marked invalid or the range changes. */
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi);
-/* Computes the kicks of grains from..to-1 (within lo..hi, called in increasing order) from the
- * state at the start of the step: none of their partners may have been advanced yet. */
+/* Finds the contacts of grains from..to-1 (within lo..hi, called in increasing order) and
+ * records each grain's share, from the state at the start of the step: no grain they touch may
+ * have been advanced yet. */
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
 /* Adds the kicks of grains start..end-1 to their velocities; from then on no grain may need
  * their state at the start of the step (every grain within the span after them is collided). */

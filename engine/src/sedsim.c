@@ -262,9 +262,9 @@ static void exchange(Run *r, bool regroup_due)
 }
 
 /* Collisions and the advance of grains lo..hi-1, interleaved chunk by chunk: a chunk is
- * advanced as soon as every grain that has it as a partner has its kick (collider span), so
- * that the grains' data is read from memory once per step and the collisions still see the
- * state at the start of the step. */
+ * advanced as soon as its grains have their kicks and no grain still to be collided needs their
+ * state (collider span), so that the grains' data is read from memory once per step and the
+ * collisions still see the state at the start of the step. */
 static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     Grains *g = &r->grains;
