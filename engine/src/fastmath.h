@@ -7,8 +7,8 @@
  *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the centre of one of 128 intervals,
  *         so |r| < 1/256 and ln(1 + r) is a degree-7 polynomial (truncation below 1e-20);
  *         ln x = e ln 2 + ln c + ln(1 + r).                        error ~2e-15 absolute
- *   e^y:  y = n ln 2 + r with |r| <= ln 2 / 2; e^r from its Taylor series to r^15 (truncation
- *         1e-20), times 2^n built in the exponent bits.              error ~3e-16 relative
+ *   e^y:  y = n ln 2 + r with |r| <= ln 2 / 2; e^r from its Taylor series to r^13 (truncation
+ *         5e-18), times 2^n built in the exponent bits.              error ~3e-16 relative
  *   x^p = e^(p ln x).                                                error ~2e-15 relative
  * Vector and scalar code run the same operations (fused multiply-adds are spelled out, never
  * left to the compiler), so a grain's result does not depend on where it sits in an array.
@@ -89,6 +89,18 @@ HOT_INLINE double poly15(const double c[16], double t)
     return MUL_ADD(MUL_ADD(b3, t4, b2), t8, MUL_ADD(b1, t4, b0));
 }
 
+/* sum_{k=0..13} c[k] t^k, the same scheme one level shorter at the top */
+HOT_INLINE double poly13(const double c[14], double t)
+{
+    double t2 = t * t, t4 = t2 * t2, t8 = t4 * t4;
+    double a0 = MUL_ADD(c[1], t, c[0]), a1 = MUL_ADD(c[3], t, c[2]);
+    double a2 = MUL_ADD(c[5], t, c[4]), a3 = MUL_ADD(c[7], t, c[6]);
+    double a4 = MUL_ADD(c[9], t, c[8]), a5 = MUL_ADD(c[11], t, c[10]);
+    double a6 = MUL_ADD(c[13], t, c[12]);
+    double b0 = MUL_ADD(a1, t2, a0), b1 = MUL_ADD(a3, t2, a2), b2 = MUL_ADD(a5, t2, a4);
+    return MUL_ADD(MUL_ADD(a6, t4, b2), t8, MUL_ADD(b1, t4, b0));
+}
+
 HOT_INLINE double fast_exp(double y)
 {
     y = y < -708.0 ? -708.0 : y > 709.0 ? 709.0 : y;
@@ -98,18 +110,19 @@ HOT_INLINE double fast_exp(double y)
     uint64_t n_bits = fastmath_double_to_bits(t);
     double n = t - shift;
     double r = MUL_ADD(n, -FASTMATH_LN2_LO, MUL_ADD(n, -FASTMATH_LN2_HI, y));
-    double p = poly15(fastmath_inverse_factorial, r);
+    double p = poly13(fastmath_inverse_factorial, r);
     double scale = fastmath_bits_to_double((n_bits + 1023u) << 52); /* 2^n */
     return p * scale;
 }
 
-/* a where `when` holds, else b, for finite a and b. Both are computed and weighted by 1 and 0:
- * written as `when ? a : b` the compiler would move each computation into its own branch,
- * and a loop with branches (and calls inside them) is not made into vector code. */
+/* a where `when` holds, else b. Both are computed and one is picked bit by bit: written as
+ * `when ? a : b` the compiler would move each computation into its own branch, and a loop with
+ * branches is not made into vector code. The pick is one mask operation in vector code. */
 HOT_INLINE double blend(int when, double a, double b)
 {
-    double w = when ? 1.0 : 0.0;
-    return w * a + (1.0 - w) * b;
+    const uint64_t pick_a = (uint64_t)0 - (uint64_t)(when != 0);
+    return fastmath_bits_to_double((fastmath_double_to_bits(a) & pick_a) |
+                                   (fastmath_double_to_bits(b) & ~pick_a));
 }
 
 HOT_INLINE double fast_power(double x, double p)
