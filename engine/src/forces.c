@@ -47,7 +47,7 @@ double drag_factor(const Scene *s, double d, double rel_speed)
 {
     return drag_rate(s->drag, s->drag_coefficient, 3.0 * M_PI * s->viscosity * d,
                      0.5 * s->fluid_density * M_PI / 4.0 * d * d,
-                     s->fluid_density * d / s->viscosity, rel_speed);
+                     s->fluid_density * d / s->viscosity, rel_speed * rel_speed);
 }
 
 /* Inertia of a grain, with its added mass when that is on. */

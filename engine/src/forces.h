@@ -76,19 +76,26 @@ double settling_speed(const Scene *s, double d, double rho);
  * integrator must resolve. At u = 0 it is the Stokes time (rho_s + Cm rho_f) d^2 / (18 mu). */
 double drag_response_time(const Scene *s, double d, double rho, double speed);
 
-/* The drag laws, as a relaxation rate (1/s) at relative speed |u| (m/s). Cd = 24/Re (1 + 0.15
- * Re^0.687) is written times Re/24 so that Re = 0 needs no division. With unit mass constants
- * (stokes = 3 pi mu d, quad = rho_f A / 2) the same function gives the drag factor F/|u|. */
+/* The drag laws, as a relaxation rate (1/s) at relative speed |u| (m/s), given as |u|^2 so that
+ * the usual law needs no square root (it costs as much as a tenth of the force loop). Cd = 24/Re
+ * (1 + 0.15 Re^0.687) is written times Re/24 so that Re = 0 needs no division; Re^0.687 comes
+ * from ln Re^2, and above Re = 1000, where Cd = 0.44, the same exp gives Re itself. With unit
+ * mass constants (stokes = 3 pi mu d, quad = rho_f A / 2) the same function gives the drag
+ * factor F/|u|. */
 HOT_INLINE double drag_rate(int law, double cd, double stokes_rate, double quad_rate,
-                               double re_per_speed, double speed)
+                            double re_per_speed, double speed2)
 {
     switch (law) {
     case DRAG_STOKES: return stokes_rate;
-    case DRAG_CONSTANT: return quad_rate * cd * speed;
+    case DRAG_CONSTANT: return quad_rate * cd * sqrt(speed2);
     case DRAG_SCHILLER_NAUMANN: {
-        double re = re_per_speed * speed;
-        double viscous = stokes_rate * (1.0 + 0.15 * fast_power(re, 0.687));
-        return blend(re < 1000.0, viscous, quad_rate * 0.44 * speed);
+        const double re2 = re_per_speed * re_per_speed * speed2;
+        const int viscous = re2 < 1e6;
+        const double ln_re = 0.5 * fast_log(re2 >= DBL_MIN ? re2 : 1.0);
+        double power = fast_exp(blend(viscous, 0.687, 1.0) * ln_re); /* Re^0.687, or Re */
+        power = blend(re2 >= DBL_MIN, power, 0.0);
+        return blend(viscous, stokes_rate * (1.0 + 0.15 * power),
+                     quad_rate * 0.44 * power * (1.0 / re_per_speed));
     }
     default: return 0.0;
     }
@@ -123,9 +130,8 @@ HOT_INLINE Accel forces_from_sample(const Physics *ph, const ForceLaw law, const
     Accel a = {0.0, u.centre, 0.0, 0.0, g->body_az[c]};
     if (law.drag != DRAG_NONE) {
         double ux = u.centre - vx;
-        double speed = sqrt(ux * ux + vy * vy + vz * vz);
         a.rate = drag_rate(law.drag, ph->drag_coefficient, g->stokes_rate[c], g->quad_rate[c],
-                           g->re_per_speed[c], speed);
+                           g->re_per_speed[c], ux * ux + vy * vy + vz * vz);
     }
     if (law.lift) {
         double du_top = u.top - vx, du_bot = u.bottom - vx;

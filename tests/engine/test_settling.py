@@ -68,7 +68,7 @@ def terminal_speed(d: float) -> float:
 
 
 @pytest.mark.validation
-@pytest.mark.parametrize("d", [0.1e-3, 0.2e-3, 0.5e-3, 1e-3, 2e-3])
+@pytest.mark.parametrize("d", [0.1e-3, 0.2e-3, 0.5e-3, 1e-3, 2e-3, 10e-3])  # 10 mm: Re ~ 7000
 def test_terminal_speed_schiller_naumann(sedsim, d: float):
     v_ref = terminal_speed(d)
     r = sedsim(
