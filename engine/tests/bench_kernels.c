@@ -11,7 +11,8 @@
  *   force_law          the scene's force law alone (forces_eval), grains in the caches (alike
  *                      grains: the program refuses a size or density distribution)
  *   fluid_sample       the flow at the grain's centre, top and bottom alone
- *   fast_log, fast_exp, fast_power, sqrt    one call, as the force loop makes it
+ *   fast_log, fast_exp, fast_power          one call, as the force loop makes it
+ *   sqrt               one square root, for comparison (the drag law works with |u|^2)
  *   libm_log, libm_exp, libm_pow            the C library's, for comparison
  *   memory_pass        reading and writing the six state arrays of 1e6 grains once: the floor
  *                      of a step that touches every grain's state once */
