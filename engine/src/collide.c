@@ -121,7 +121,7 @@ static inline void cell_of_grain(const Collider *c, const Grains *g, size_t i, d
 {
     const double pos[3] = {g->x[i] - x_lo, g->y[i], g->z[i]};
     for (int k = 0; k < 3; k++) {
-        long n = (long)floor(pos[k] / c->cell_size[k]);
+        long n = (long)floor(pos[k] * c->cells_per_length[k]);
         at[k] = n < 0 ? 0 : n >= c->ncell[k] ? c->ncell[k] - 1 : n;
     }
 }
@@ -148,7 +148,8 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
                 : c->ncell[1] >= c->ncell[2]                            ? 1 : 2;
         c->ncell[k] = (c->ncell[k] + 1) / 2;
     }
-    for (int k = 0; k < 3; k++) c->cell_size[k] = span[k] / (double)c->ncell[k];
+    /* per length, so that finding a grain's cell takes a product, not a quotient */
+    for (int k = 0; k < 3; k++) c->cells_per_length[k] = (double)c->ncell[k] / span[k];
     /* strides: the axis with the fewest cells varies fastest, the one with the most slowest */
     int order[3] = {0, 1, 2};
     for (int a = 0; a < 2; a++)
@@ -406,19 +407,22 @@ void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
     /* the shares of grains start..end-1 go to the batch, grouped by grain (counting sort), the
      * others stay pending */
     const size_t n = end - start;
+    size_t taken = 0, kept = 0;
+    for (size_t k = 0; k < c->pending_count; k++) /* most chunks have none */
+        taken += c->pending[k].grain >= start && c->pending[k].grain < end;
+    if (taken == 0) return;
     if (n + 1 > c->batch_rows) {
         free(c->batch_start);
         c->batch_rows = n + 1;
         c->batch_start = malloc(c->batch_rows * sizeof *c->batch_start);
         if (!c->batch_start) die(EXIT_INTERNAL, "out of memory for collisions");
     }
-    size_t *at = c->batch_start, taken = 0, kept = 0;
+    size_t *at = c->batch_start;
     memset(at, 0, (n + 1) * sizeof *at);
     for (size_t k = 0; k < c->pending_count; k++) {
         const size_t i = c->pending[k].grain;
-        if (i >= start && i < end) at[i - start + 1]++, taken++;
+        if (i >= start && i < end) at[i - start + 1]++;
     }
-    if (taken == 0) return;
     if (taken > c->batch_capacity) {
         free(c->batch);
         c->batch_capacity = 2 * taken;

@@ -28,7 +28,7 @@ typedef struct Collider {
     /* cells: grains sorted by cell (counting sort). The axis with the most cells varies
      * slowest, so that neighbouring cells lie close together in memory. */
     long ncell[3], stride[3];
-    double origin_x, cell_size[3];
+    double origin_x, cells_per_length[3]; /* m; cells per metre along each axis */
     size_t cells_capacity, grains_capacity;
     long *cell_start, *cell_of;
     size_t *sorted;
