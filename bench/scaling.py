@@ -604,8 +604,9 @@ def kernel_lines(costs: dict[str, object] | None) -> list[str]:
     lines += [
         "",
         "The force law of this scene needs three logarithms for the log-law flow (centre, top and "
-        "bottom of the grain), one power of Re and one square root per grain per step. Written as "
-        "vector code they cost the `force_law` row above; the rest of a particle-step is the "
+        "bottom of the grain) and Re^0.687 (one more logarithm and an exponential) per grain per "
+        "step. Written as vector code they cost the `force_law` row above; the rest of a "
+        "particle-step is the "
         "integrator and its checks (`advance_in_cache` minus `force_law`), the collision search "
         "and, at large N, memory traffic. "
         + (
