@@ -14,6 +14,12 @@ typedef struct PairKick {
     double dv[3];
 } PairKick;
 
+/* The shares of one chunk of grains (see collider_apply_kicks), in the order they were found. */
+struct ChunkKicks {
+    PairKick *share;
+    size_t count, capacity;
+};
+
 void collider_init(Collider *c, const Scene *s, double largest_diameter)
 {
     memset(c, 0, sizeof *c);
@@ -36,9 +42,9 @@ void collider_free(Collider *c)
     free(c->cell_start);
     free(c->cell_of);
     free(c->sorted);
-    free(c->pending);
+    for (size_t k = 0; k < c->chunks_capacity; k++) free(c->chunk[k].share);
+    free(c->chunk);
     free(c->batch);
-    free(c->batch_start);
     free(c->list);
     free(c->list_owner);
     free(c->gap);
@@ -98,17 +104,19 @@ static inline int pair_contact(const Collider *c, const Grains *g, size_t a, siz
     return 1;
 }
 
-/* Records grain a's share of contact p (a is p->lo or p->hi) for collider_apply_kicks. */
+/* Records grain a's share of contact p (a is p->lo or p->hi) with the chunk of grain a, for
+ * collider_apply_kicks. */
 static void add_share(Collider *c, const Grains *g, const PairContact *p, size_t a)
 {
-    if (c->pending_count == c->pending_capacity) {
-        c->pending_capacity = 2 * c->pending_capacity + 256;
-        c->pending = realloc(c->pending, c->pending_capacity * sizeof *c->pending);
-        if (!c->pending) die(EXIT_INTERNAL, "out of memory for collisions");
+    struct ChunkKicks *chunk = &c->chunk[(a - c->chunks_lo) / KICK_CHUNK];
+    if (chunk->count == chunk->capacity) {
+        chunk->capacity = 2 * chunk->capacity + 16;
+        chunk->share = realloc(chunk->share, chunk->capacity * sizeof *chunk->share);
+        if (!chunk->share) die(EXIT_INTERNAL, "out of memory for collisions");
     }
     const size_t mask = g->constants_mask;
     double sign = a == p->lo ? -1.0 / g->mass[p->lo & mask] : 1.0 / g->mass[p->hi & mask];
-    PairKick *k = &c->pending[c->pending_count++];
+    PairKick *k = &chunk->share[chunk->count++];
     k->grain = a;
     k->partner = g->id[a == p->lo ? p->hi : p->lo];
     for (int d = 0; d < 3; d++) k->dv[d] = sign * p->impulse * p->n[d];
@@ -313,7 +321,15 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
         if (!c->list_valid || c->list_lo != lo || c->list_hi != hi) build_list(c, g, lo, hi, x_lo, x_hi);
         c->span = 0; /* a pair is listed at its lower grain: its higher one is not advanced yet */
     } else c->span = hi - lo; /* all pairs: every grain is a partner of every other */
-    c->pending_count = 0;
+    c->chunks_lo = lo;
+    const size_t chunks = (hi - lo + KICK_CHUNK - 1) / KICK_CHUNK;
+    if (chunks > c->chunks_capacity) {
+        c->chunk = realloc(c->chunk, chunks * sizeof *c->chunk);
+        if (!c->chunk) die(EXIT_INTERNAL, "out of memory for collisions");
+        memset(c->chunk + c->chunks_capacity, 0, (chunks - c->chunks_capacity) * sizeof *c->chunk);
+        c->chunks_capacity = chunks;
+    }
+    for (size_t k = 0; k < chunks; k++) c->chunk[k].count = 0;
 }
 
 enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
@@ -404,25 +420,16 @@ static void sort_by_partner(PairKick *k, size_t n)
 
 void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
 {
-    /* the shares of grains start..end-1 go to the batch, grouped by grain (counting sort), the
-     * others stay pending */
-    const size_t n = end - start;
-    size_t taken = 0, kept = 0;
-    for (size_t k = 0; k < c->pending_count; k++) /* most chunks have none */
-        taken += c->pending[k].grain >= start && c->pending[k].grain < end;
-    if (taken == 0) return;
-    if (n + 1 > c->batch_rows) {
-        free(c->batch_start);
-        c->batch_rows = n + 1;
-        c->batch_start = malloc(c->batch_rows * sizeof *c->batch_start);
-        if (!c->batch_start) die(EXIT_INTERNAL, "out of memory for collisions");
-    }
-    size_t *at = c->batch_start;
+    const size_t n = end - start, chunk = (start - c->chunks_lo) / KICK_CHUNK;
+    if ((start - c->chunks_lo) % KICK_CHUNK != 0 || n > KICK_CHUNK)
+        die(EXIT_INTERNAL, "kicks applied to grains %zu..%zu, not one chunk", start, end);
+    const PairKick *share = c->chunk[chunk].share;
+    const size_t taken = c->chunk[chunk].count;
+    if (taken == 0) return; /* most chunks have none */
+    /* the chunk's shares go to the batch, grouped by grain (a counting sort) */
+    size_t at[KICK_CHUNK + 1];
     memset(at, 0, (n + 1) * sizeof *at);
-    for (size_t k = 0; k < c->pending_count; k++) {
-        const size_t i = c->pending[k].grain;
-        if (i >= start && i < end) at[i - start + 1]++;
-    }
+    for (size_t k = 0; k < taken; k++) at[share[k].grain - start + 1]++;
     if (taken > c->batch_capacity) {
         free(c->batch);
         c->batch_capacity = 2 * taken;
@@ -430,12 +437,7 @@ void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
         if (!c->batch) die(EXIT_INTERNAL, "out of memory for collisions");
     }
     for (size_t j = 0; j < n; j++) at[j + 1] += at[j];
-    for (size_t k = 0; k < c->pending_count; k++) {
-        const PairKick *s = &c->pending[k];
-        if (s->grain >= start && s->grain < end) c->batch[at[s->grain - start]++] = *s;
-        else c->pending[kept++] = *s;
-    }
-    c->pending_count = kept;
+    for (size_t k = 0; k < taken; k++) c->batch[at[share[k].grain - start]++] = share[k];
     /* each grain sums its shares in partner-id order, from zero, so the sum does not depend on
      * the order they were found in */
     size_t from = 0;

@@ -33,13 +33,13 @@ typedef struct Collider {
     long *cell_start, *cell_of;
     size_t *sorted;
     size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
-    /* this step's kicks: each grain's share of each contact, pending until its grain is
-     * advanced (collider_apply_kicks sums them per grain, in partner-id order) */
-    size_t pending_count, pending_capacity;
-    struct PairKick *pending;
-    size_t batch_capacity, batch_rows;
+    /* this step's kicks: each grain's share of each contact, kept with the chunk of KICK_CHUNK
+     * grains (from chunks_lo on) it falls in until that chunk is advanced
+     * (collider_apply_kicks sums them per grain, in partner-id order) */
+    size_t chunks_lo, chunks_capacity;
+    struct ChunkKicks *chunk;
+    size_t batch_capacity;
     struct PairKick *batch;    /* scratch: the shares of the grains being advanced, by grain */
-    size_t *batch_start;
     /* the neighbour list of grains list_lo..list_hi-1, each pair listed once: entry p pairs
      * grain list_owner[p] with grain list[p], where list[p] > list_owner[p] or list[p] lies
      * outside list_lo..list_hi-1; grain i's entries are list_start[i - lo] ..
@@ -79,8 +79,9 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
  * records each grain's share, from the state at the start of the step: no grain they touch may
  * have been advanced yet. */
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
-/* Adds the kicks of grains start..end-1 to their velocities; from then on no grain may need
- * their state at the start of the step (every grain within the span after them is collided). */
+/* Adds the kicks of grains start..end-1, one chunk (KICK_CHUNK grains from lo, or the last few),
+ * to their velocities; from then on no grain may need their state at the start of the step
+ * (every grain within the span after them is collided). */
 void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end);
 
 /* Stores the own grains in cell order, so that neighbours sit together in memory, and marks
