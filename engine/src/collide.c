@@ -284,7 +284,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     const bool periodic[3] = {c->periodic_x, true, false};
     const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
     const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
-    const long *start = c->cell_start;
+    const uint32_t *start = c->cell_start;
     for (size_t i = lo; i < hi; i++) {
         c->list_start[i - lo] = used;
         long at[3], off[3][3];

@@ -30,7 +30,9 @@ typedef struct Collider {
     long ncell[3], stride[3];
     double origin_x, cells_per_length[3]; /* m; cells per metre along each axis */
     size_t cells_capacity, grains_capacity;
-    long *cell_start, *cell_of;
+    uint32_t *cell_start;      /* 32 bits, like the list: the cells of a sparse scene outnumber
+                                  its grains, and half the bytes keep more of them in the cache */
+    long *cell_of;
     size_t *sorted;
     size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
     /* this step's kicks: each grain's share of each contact, kept with the chunk of KICK_CHUNK
