@@ -140,7 +140,7 @@ def repeats_for(n: int, quick: bool) -> int:
     """Runs per point; the fastest is kept (other work on the machine only ever slows a run).
     The runs of one N are made in rounds over all its configurations, so that a slow spell of
     the machine falls on every configuration alike rather than on one."""
-    return 1 if quick else 5 if n <= 100_000 else 3
+    return 1 if quick else 7 if n <= 100_000 else 5
 
 
 def fastest(runs: list[Result]) -> Result:
@@ -663,7 +663,8 @@ def write_md(
         + (
             "; each point is run once."
             if quick
-            else "; each point is run 5 times (3 at N = 1e6) and the fastest run is shown: other"
+            else f"; each point is run {repeats_for(100_000, quick)} times "
+            f"({repeats_for(1_000_000, quick)} at N = 1e6) and the fastest run is shown: other"
             " work on the machine only ever slows a run down."
         )
         + " Every N covers the same simulated time, so the grains have settled as far and the "
