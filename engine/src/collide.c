@@ -175,8 +175,9 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
         c->cells_capacity = (size_t)total + 1;
         c->cell_start = malloc(c->cells_capacity * sizeof *c->cell_start);
     }
-    if (g->n > c->grains_capacity) {
+    if (g->n > c->grains_capacity || !c->sorted) { /* a rank whose slab is empty holds none */
         c->grains_capacity = g->capacity > g->n ? g->capacity : g->n;
+        if (c->grains_capacity == 0) c->grains_capacity = 1;
         free(c->cell_of);
         free(c->sorted);
         c->cell_of = malloc(c->grains_capacity * sizeof *c->cell_of);

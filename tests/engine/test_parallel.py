@@ -79,6 +79,35 @@ def test_same_result_in_every_mode_and_rank_count(tmp_path, serial, mode, ranks)
         )
 
 
+@pytest.fixture(scope="module")
+def one_sided(tmp_path_factory) -> Path:
+    """Domain mode on 2 ranks with every grain in rank 0's slab (still water: they only settle),
+    so that rank 1 holds none of its own."""
+    out = tmp_path_factory.mktemp("one_sided") / "run"
+    p = mpirun(
+        out,
+        2,
+        "particles.count=3000",
+        "initial.placement=random",
+        "initial.region_max=[0.008,0.01,0.01]",
+        "domain.size=[0.02,0.01,0.01]",
+        "fluid.profile=still",
+        "collisions.model=hard-sphere",
+        "parallel.mode=domain",
+        "time.duration=0.01",
+        "output.interval=0",
+        "output.progress=0",
+    )
+    assert p.returncode == 0, p.stderr
+    return out
+
+
+def test_a_rank_whose_slab_is_empty_runs(one_sided):
+    with h5py.File(one_sided / "particles.h5", "r") as f:
+        assert f["particles/id"][:].tolist() == list(range(3000))
+        assert np.all(f["frames/position"][-1][:, 0] < 0.01)
+
+
 def test_grains_move_across_slabs(serial):
     # the flow carries grains further than one slab (a third of the box), so the domain runs
     # above really migrated grains between ranks and still kept every id once
