@@ -108,11 +108,6 @@ void par_allgather_state(Grains *g)
     }
 }
 
-void par_barrier(void)
-{
-    if (size_ > 1) MPI_Barrier(MPI_COMM_WORLD);
-}
-
 void par_max_doubles(double *v, int n)
 {
     if (size_ > 1) MPI_Allreduce(MPI_IN_PLACE, v, n, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD);

@@ -40,9 +40,6 @@ void par_refresh_halo(Grains *g, const Slab *slab);
  * that each id arrives exactly once. */
 void par_gather_grains(const Grains *g, Grains *all);
 
-/* Waits until every rank is here (its time is the load-imbalance wait). */
-void par_barrier(void);
-
 /* The largest value of each of the n doubles over all ranks, in place. */
 void par_max_doubles(double *v, int n);
 /* Rank 0's value of v, on every rank. */

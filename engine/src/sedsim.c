@@ -244,11 +244,8 @@ static void regroup(Run *r)
 static void exchange(Run *r, bool regroup_due)
 {
     const bool collide = r->collider.model != COLLIDE_NONE;
-    if (par_size() > 1) {
+    if (par_size() > 1) { /* the ranks are in step since the checks' reduction */
         double t0 = wall_now();
-        par_barrier();
-        timer_add(T_WAIT, t0);
-        t0 = wall_now();
         if (!r->domain) par_allgather_state(&r->grains);
         else if (!collide || regroup_due) migrate(r);
         else par_refresh_halo(&r->grains, &r->slab);
@@ -315,10 +312,11 @@ static int run_steps(Run *r)
          * move of this step (their sum over steps bounds every grain's move since the regroup) */
         double check[3] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
                            res.max_step};
-        if (par_size() > 1) {
+        if (par_size() > 1) { /* the step's first collective: here every rank waits for the
+                                  slowest, and the three numbers themselves take microseconds */
             double t0 = wall_now();
             par_max_doubles(check, 3);
-            timer_add(T_TRANSFER, t0);
+            timer_add(T_WAIT, t0);
         }
         if (check[1] > -INFINITY) {
             if (!r->domain) par_allgather_state(g);

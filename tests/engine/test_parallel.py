@@ -108,6 +108,15 @@ def test_a_rank_whose_slab_is_empty_runs(one_sided):
         assert np.all(f["frames/position"][-1][:, 0] < 0.01)
 
 
+def test_waiting_is_the_time_a_rank_spends_on_the_slowest(one_sided):
+    # rank 1 has no grain to advance and waits at each step's checks for rank 0: its time
+    # shows as waiting, not as transfer
+    timing = __import__("json").loads((one_sided / "timing.json").read_text())
+    busy, idle = timing["per_rank"]
+    assert idle["waiting_seconds"] > 0.5 * busy["compute_seconds"], timing["per_rank"]
+    assert idle["waiting_seconds"] > 3 * idle["transfer_seconds"], timing["per_rank"]
+
+
 def test_grains_move_across_slabs(serial):
     # the flow carries grains further than one slab (a third of the box), so the domain runs
     # above really migrated grains between ranks and still kept every id once
