@@ -126,11 +126,6 @@ static void buffer_push(Buffer *b, const double *values, size_t n)
     b->count += n;
 }
 
-
-
-
-/* Sends to_left to the left neighbour and to_right to the right one; fills `received` with what
- * came from the left, then what came from the right. Counts go first. */
 /* doubles received from each side by the last shift_exchange */
 static int last_from_left, last_from_right;
 
@@ -141,11 +136,13 @@ static void shift_exchange(int from_left, int from_right)
 {
     int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
     int n_left = (int)to_left.count, n_right = (int)to_right.count;
-    if (from_left < 0 || from_right < 0) {
-        MPI_Sendrecv(&n_right, 1, MPI_INT, right, 10, &from_left, 1, MPI_INT, left, 10,
-                     MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-        MPI_Sendrecv(&n_left, 1, MPI_INT, left, 11, &from_right, 1, MPI_INT, right, 11,
-                     MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    MPI_Request req[4];
+    if (from_left < 0 || from_right < 0) { /* both directions at once */
+        MPI_Irecv(&from_left, 1, MPI_INT, left, 10, MPI_COMM_WORLD, &req[0]);
+        MPI_Irecv(&from_right, 1, MPI_INT, right, 11, MPI_COMM_WORLD, &req[1]);
+        MPI_Isend(&n_right, 1, MPI_INT, right, 10, MPI_COMM_WORLD, &req[2]);
+        MPI_Isend(&n_left, 1, MPI_INT, left, 11, MPI_COMM_WORLD, &req[3]);
+        MPI_Waitall(4, req, MPI_STATUSES_IGNORE);
     }
     last_from_left = from_left, last_from_right = from_right;
     received.count = 0;
@@ -155,10 +152,12 @@ static void shift_exchange(int from_left, int from_right)
         received.data = realloc(received.data, received.capacity * sizeof(double));
         if (!received.data) die(EXIT_INTERNAL, "out of memory for the exchange buffers");
     }
-    MPI_Sendrecv(to_right.data, n_right, MPI_DOUBLE, right, 12, received.data, from_left,
-                 MPI_DOUBLE, left, 12, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
-    MPI_Sendrecv(to_left.data, n_left, MPI_DOUBLE, left, 13, received.data + from_left,
-                 from_right, MPI_DOUBLE, right, 13, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    MPI_Irecv(received.data, from_left, MPI_DOUBLE, left, 12, MPI_COMM_WORLD, &req[0]);
+    MPI_Irecv(received.data + from_left, from_right, MPI_DOUBLE, right, 13, MPI_COMM_WORLD,
+              &req[1]);
+    MPI_Isend(to_right.data, n_right, MPI_DOUBLE, right, 12, MPI_COMM_WORLD, &req[2]);
+    MPI_Isend(to_left.data, n_left, MPI_DOUBLE, left, 13, MPI_COMM_WORLD, &req[3]);
+    MPI_Waitall(4, req, MPI_STATUSES_IGNORE);
     received.count = need;
     to_left.count = to_right.count = 0;
 }
