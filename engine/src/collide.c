@@ -60,9 +60,7 @@ double soft_contact_time(const Collider *c, double smallest_mass)
 }
 
 
-/* The contact of grains a and b from the state at the start of the step. It is always worked
- * out lower id first, so that both grains get exactly opposite impulses whichever of them asks.
- * Returns 0 when they do not touch. */
+/* A contact between two grains at the start of the step. */
 typedef struct PairContact {
     size_t lo, hi;          /* the grain with the lower id, the one with the higher */
     double n[3];            /* unit normal from lo to hi */
@@ -70,6 +68,9 @@ typedef struct PairContact {
     double overlap;         /* m */
 } PairContact;
 
+/* The contact of grains a and b from the state at the start of the step. It is always worked
+ * out lower id first, so that both grains get exactly opposite impulses whichever of them asks.
+ * Returns 0 when they do not touch. */
 static inline int pair_contact(const Collider *c, const Grains *g, size_t a, size_t b,
                                PairContact *out)
 {
