@@ -32,7 +32,10 @@ void collider_init(Collider *c, const Scene *s, double largest_diameter)
     c->dt = s->dt;
     for (int k = 0; k < 3; k++) c->length[k] = s->domain_size[k];
     c->periodic_x = true;
-    c->skin = s->collision_skin > 0 ? s->collision_skin : 0.3 * largest_diameter;
+    /* the default skin: 0.4 d rebuilt the list of the bench scene every 50 steps or so over
+     * 1000 steps and cost 11 % less in collisions than 0.3 d (rebuilt every 40); 0.5 d cost
+     * the same as 0.4 d, and 0.6 d more (the list grows as (d + skin)^3) */
+    c->skin = s->collision_skin > 0 ? s->collision_skin : 0.4 * largest_diameter;
     c->reach = largest_diameter + c->skin; /* the cell size */
     c->cells_hold = SIZE_MAX;
 }
@@ -227,9 +230,9 @@ static void list_reserve(Collider *c, size_t used, size_t more)
 }
 
 /* Appends to the list every grain j among sorted[p_begin..p_end) within contact distance plus
- * the skin of grain i, if the pair belongs in i's half of the list (`keep_below`: j < i may be
- * kept, since it is not advanced here). No branches: every candidate is written, and the count
- * moves on for those kept (the tests are hard to predict). Returns the new count. */
+ * the skin of grain i, if the pair belongs in i's half of the list (j after i, or j not
+ * advanced here). No branches: every candidate is written, and the count moves on for those
+ * kept (the tests are hard to predict). Returns the new count. */
 static size_t list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
                               size_t used, size_t lo, size_t hi)
 {

@@ -110,7 +110,7 @@ const ParamSpec param_table[] = {
            "how touching pairs are found: cells (linked cells, O(N)) or all-pairs (O(N^2))"),
     NUM("collisions.skin", "m", "0", 0, 0.1, collision_skin,
         "margin of the neighbour list beyond contact; it is rebuilt once a grain moved half of "
-        "it (0: 0.3 x the largest diameter)"),
+        "it (0: 0.4 x the largest diameter)"),
     NUM("collisions.stiffness", "N/m", "1e4", 1e-3, 1e12, contact_stiffness,
         "spring stiffness k of soft contacts; the dashpot is set from the restitution"),
 
