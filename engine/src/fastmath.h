@@ -68,28 +68,14 @@ HOT_INLINE double fast_log(double x)
     return MUL_ADD(e, FASTMATH_LN2_HI, fastmath_log_centre[k] + MUL_ADD(e, FASTMATH_LN2_LO, log1p_r));
 }
 
-/* 1/k! for k = 0..17 */
-static const double fastmath_inverse_factorial[18] __attribute__((unused)) = {
+/* 1/k! for k = 0..15 (e^y's series, and the exponential integrator's phi series from k = 2) */
+static const double fastmath_inverse_factorial[16] __attribute__((unused)) = {
     1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0,
     1.0 / 40320.0, 1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
-    1.0 / 6227020800.0, 1.0 / 87178291200.0, 1.0 / 1307674368000.0, 1.0 / 20922789888000.0,
-    1.0 / 355687428096000.0};
+    1.0 / 6227020800.0, 1.0 / 87178291200.0, 1.0 / 1307674368000.0};
 
-/* sum_{k=0..15} c[k] t^k by Estrin's scheme: pairs, then pairs of pairs, ..., four levels of
- * dependent operations instead of Horner's fifteen (one grain alone is not left waiting) */
-HOT_INLINE double poly15(const double c[16], double t)
-{
-    double t2 = t * t, t4 = t2 * t2, t8 = t4 * t4;
-    double a0 = MUL_ADD(c[1], t, c[0]), a1 = MUL_ADD(c[3], t, c[2]);
-    double a2 = MUL_ADD(c[5], t, c[4]), a3 = MUL_ADD(c[7], t, c[6]);
-    double a4 = MUL_ADD(c[9], t, c[8]), a5 = MUL_ADD(c[11], t, c[10]);
-    double a6 = MUL_ADD(c[13], t, c[12]), a7 = MUL_ADD(c[15], t, c[14]);
-    double b0 = MUL_ADD(a1, t2, a0), b1 = MUL_ADD(a3, t2, a2);
-    double b2 = MUL_ADD(a5, t2, a4), b3 = MUL_ADD(a7, t2, a6);
-    return MUL_ADD(MUL_ADD(b3, t4, b2), t8, MUL_ADD(b1, t4, b0));
-}
-
-/* sum_{k=0..13} c[k] t^k, the same scheme one level shorter at the top */
+/* sum_{k=0..13} c[k] t^k by Estrin's scheme: pairs, then pairs of pairs, ..., four levels of
+ * dependent operations instead of Horner's thirteen (one grain alone is not left waiting) */
 HOT_INLINE double poly13(const double c[14], double t)
 {
     double t2 = t * t, t4 = t2 * t2, t8 = t4 * t4;

@@ -76,15 +76,15 @@ HOT_INLINE void accel_at(const Physics *ph, const ForceLaw law, const Grains *g,
     total_accel(&A, v, a);
 }
 
-/* sum_{k=0..15} (-h)^k / (k + m)! */
+/* sum_{k=0..13} (-h)^k / (k + m)!, m = 1 or 2 */
 HOT_INLINE double phi_series(double h, int m)
 {
-    return poly15(fastmath_inverse_factorial + m, -h);
+    return poly13(fastmath_inverse_factorial + m, -h);
 }
 
 /* phi1(h) = (1 - e^-h)/h and phi2(h) = (e^-h - 1 + h)/h^2: their series below h = 1/2 (where
  * the closed forms cancel), the closed forms above; both are computed and one is selected so
- * that the loop has no branch. Truncation of the series at h = 1/2 is below 1e-16. */
+ * that the loop has no branch. Truncation of the series at h = 1/2 is below 5e-17. */
 HOT_INLINE double phi1(double h)
 {
     double closed = (1.0 - fast_exp(-h)) / (h > 0.5 ? h : 1.0);
