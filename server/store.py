@@ -96,6 +96,11 @@ def _from_row(row: sqlite3.Row) -> Run:
 
 
 def _insert(db: sqlite3.Connection, run: Run) -> None:
+    """Insert the run inside a write transaction (BEGIN IMMEDIATE), stamping its `created` while
+    that transaction holds the write lock: so the queue's order (oldest created first) is the
+    order in which runs became visible to the runner, and a run stamped earlier but inserted
+    later is never "older" than one already started."""
+    run.created = time.time()
     db.execute(
         f"INSERT INTO runs ({','.join(COLUMNS)}) VALUES ({','.join('?' for _ in COLUMNS)})",
         [_to_row(k, getattr(run, k)) for k in COLUMNS],
@@ -121,14 +126,9 @@ class Store:
             db.close()
 
     # runs
-    # A run's `created` is taken while the insert holds the write lock, so that the queue's order
-    # (oldest created first) is the order in which runs became visible to the runner: a run
-    # stamped earlier but inserted later would otherwise be "older" than one already started.
-
     def add(self, run: Run) -> None:
         with self._db() as db:
             db.execute("BEGIN IMMEDIATE")
-            run.created = time.time()
             _insert(db, run)
             db.execute("COMMIT")
 
@@ -143,7 +143,6 @@ class Store:
             if active >= cap:
                 db.execute("ROLLBACK")
                 return False
-            run.created = time.time()
             _insert(db, run)
             db.execute("COMMIT")
             return True
