@@ -52,6 +52,8 @@ void collider_free(Collider *c)
     free(c->list_owner);
     free(c->gap);
     free(c->list_start);
+    free(c->band_start);
+    free(c->band_scratch);
 }
 
 double soft_contact_time(const Collider *c, double smallest_mass)
@@ -266,6 +268,97 @@ static size_t scan_run(Collider *c, const Grains *g, size_t i, long p_begin, lon
     return list_candidates(c, g, i, p_begin > above ? p_begin : above, p_end, used, lo, hi);
 }
 
+enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
+
+/* gap[p] for the list entries p of [0, n): squared centre distance minus squared contact
+ * distance, negative for touching pairs. One pass of vector code over the flat list (compiled
+ * twice: for alike grains the contact distance is one number). The arrays come in as restrict
+ * parameters: that is the promise the compiler needs before it gathers from the grains' arrays
+ * while storing into gap. */
+static inline __attribute__((always_inline)) void
+gaps(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
+     const double *restrict X, const double *restrict Y, const double *restrict Z,
+     const double *restrict R, double *restrict gap, double lx, double ly, bool periodic_x,
+     const bool alike)
+{
+    const double reach_alike = 2.0 * R[0];
+    for (size_t p = 0; p < n; p++) {
+        const uint32_t i = owner[p], j = partner[p];
+        double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
+        dx = periodic_x ? nearest_image(dx, lx) : dx;
+        double reach = alike ? reach_alike : R[i] + R[j];
+        gap[p] = dx * dx + dy * dy + dz * dz - reach * reach;
+    }
+}
+
+static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
+{
+    const size_t n = p1 - p0;
+    const uint32_t *owner = c->list_owner + p0, *partner = c->list + p0;
+    const double lx = c->length[0], ly = c->length[1];
+    if (g->constants_mask == 0)
+        gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, true);
+    else gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, false);
+}
+
+/* The band of each entry of list[p0..p1) (see Collider.band_start): how far apart the pair is
+ * beyond contact, in steps of skin / LIST_BANDS; touching pairs are in band 0. */
+static void entry_bands(const Collider *c, const Grains *g, size_t p0, size_t p1, uint8_t *band)
+{
+    const size_t mask = g->constants_mask;
+    const double per_band = LIST_BANDS / c->skin;
+    for (size_t b0 = p0; b0 < p1; b0 += GAP_BATCH) {
+        const size_t b1 = p1 - b0 > GAP_BATCH ? b0 + GAP_BATCH : p1;
+        list_gaps(c, g, b0, b1);
+        for (size_t p = b0; p < b1; p++) {
+            const double reach = g->radius[c->list_owner[p] & mask] + g->radius[c->list[p] & mask];
+            const double apart = (sqrt(c->gap[p - b0] + reach * reach) - reach) * per_band;
+            band[p - p0] = apart < 1.0 ? 0 : apart >= LIST_BANDS - 1 ? LIST_BANDS - 1 : (uint8_t)apart;
+        }
+    }
+}
+
+/* Groups the entries of each chunk of the list by band (a counting sort). */
+static void band_list(Collider *c, const Grains *g)
+{
+    if (!c->gap && !(c->gap = malloc(GAP_BATCH * sizeof *c->gap)))
+        die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    const size_t own = c->list_hi - c->list_lo, row = LIST_BANDS + 1;
+    const size_t chunks = (own + KICK_CHUNK - 1) / KICK_CHUNK;
+    if (chunks * row > c->bands_capacity) {
+        free(c->band_start);
+        c->bands_capacity = chunks * row;
+        c->band_start = malloc(c->bands_capacity * sizeof *c->band_start);
+        if (!c->band_start) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    }
+    for (size_t k = 0; k < chunks; k++) {
+        const size_t g1 = (k + 1) * KICK_CHUNK < own ? (k + 1) * KICK_CHUNK : own;
+        const size_t p0 = c->list_start[k * KICK_CHUNK], n = c->list_start[g1] - p0;
+        if (n > c->scratch_capacity) {
+            free(c->band_scratch);
+            c->scratch_capacity = 2 * n;
+            c->band_scratch = malloc(c->scratch_capacity * (2 * sizeof(uint32_t) + 1));
+            if (!c->band_scratch) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+        }
+        uint32_t *owner = c->band_scratch, *partner = owner + c->scratch_capacity;
+        uint8_t *band = (uint8_t *)(partner + c->scratch_capacity);
+        entry_bands(c, g, p0, p0 + n, band);
+        size_t *at = c->band_start + k * row;
+        memset(at, 0, row * sizeof *at);
+        for (size_t e = 0; e < n; e++) at[band[e] + 1]++;
+        at[0] = p0;
+        for (size_t b = 0; b < LIST_BANDS; b++) at[b + 1] += at[b];
+        size_t fill[LIST_BANDS];
+        memcpy(fill, at, sizeof fill);
+        for (size_t e = 0; e < n; e++) {
+            const size_t to = fill[band[e]]++ - p0;
+            owner[to] = c->list_owner[p0 + e], partner[to] = c->list[p0 + e];
+        }
+        memcpy(c->list_owner + p0, owner, n * sizeof *owner);
+        memcpy(c->list + p0, partner, n * sizeof *partner);
+    }
+}
+
 /* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
  * distance plus the skin, listed once, at the grain of lower index; a partner outside [lo, hi)
  * (a halo copy, or a grain another rank advances) is listed at the grain inside. Valid until
@@ -315,6 +408,8 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     }
     c->list_start[own] = used;
     c->list_lo = lo, c->list_hi = hi;
+    band_list(c, g);
+    c->moved_at_build = c->moved;
     c->list_valid = true;
     c->rebuilds++;
 }
@@ -337,39 +432,6 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
     for (size_t k = 0; k < chunks; k++) c->chunk[k].count = 0;
 }
 
-enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
-
-/* gap[p] for the list entries p of [0, n): squared centre distance minus squared contact
- * distance, negative for touching pairs. One pass of vector code over the flat list (compiled
- * twice: for alike grains the contact distance is one number). The arrays come in as restrict
- * parameters: that is the promise the compiler needs before it gathers from the grains' arrays
- * while storing into gap. */
-static inline __attribute__((always_inline)) void
-gaps(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
-     const double *restrict X, const double *restrict Y, const double *restrict Z,
-     const double *restrict R, double *restrict gap, double lx, double ly, bool periodic_x,
-     const bool alike)
-{
-    const double reach_alike = 2.0 * R[0];
-    for (size_t p = 0; p < n; p++) {
-        const uint32_t i = owner[p], j = partner[p];
-        double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
-        dx = periodic_x ? nearest_image(dx, lx) : dx;
-        double reach = alike ? reach_alike : R[i] + R[j];
-        gap[p] = dx * dx + dy * dy + dz * dz - reach * reach;
-    }
-}
-
-static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
-{
-    const size_t n = p1 - p0;
-    const uint32_t *owner = c->list_owner + p0, *partner = c->list + p0;
-    const double lx = c->length[0], ly = c->length[1];
-    if (g->constants_mask == 0)
-        gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, true);
-    else gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, false);
-}
-
 /* Grain a's share of its contact with b, if they touch; both shares when both grains are
  * advanced here (`both`). Returns the shares recorded. */
 static int contact_shares(Collider *c, const Grains *g, size_t a, size_t b, bool both,
@@ -383,6 +445,35 @@ static int contact_shares(Collider *c, const Grains *g, size_t a, size_t b, bool
     return both ? 2 : 1;
 }
 
+/* How many of a chunk's bands can hold a touching pair now: those apart by less than two
+ * grains' moves since the list was built (with a margin for rounding). Right after a build
+ * only band 0 is checked; by the time the list is due, all of them. */
+static size_t bands_to_check(const Collider *c)
+{
+    const double closing = 2.0 * (c->moved - c->moved_at_build) + 1e-6 * c->skin;
+    const double reached = closing * (LIST_BANDS / c->skin);
+    return reached >= LIST_BANDS - 1 ? LIST_BANDS : (size_t)reached + 1;
+}
+
+/* The shares of the touching pairs among list entries first..last-1. Touching pairs are rare:
+ * they are found with the vector pass, then their kicks worked out one by one. */
+static long list_contacts(Collider *c, const Grains *g, size_t first, size_t last,
+                          double *max_overlap)
+{
+    long contacts = 0;
+    const size_t lo = c->list_lo, hi = c->list_hi;
+    for (size_t p0 = first; p0 < last; p0 += GAP_BATCH) {
+        const size_t p1 = last - p0 > GAP_BATCH ? p0 + GAP_BATCH : last;
+        list_gaps(c, g, p0, p1);
+        for (size_t p = p0; p < p1; p++) {
+            if (!(c->gap[p - p0] < 0.0)) continue;
+            const size_t j = c->list[p];
+            contacts += contact_shares(c, g, c->list_owner[p], j, j >= lo && j < hi, max_overlap);
+        }
+    }
+    return contacts;
+}
+
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
 {
     long contacts = 0;
@@ -392,20 +483,12 @@ void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
             for (size_t j = 0; j < g->n; j++)
                 if (j != i) contacts += contact_shares(c, g, i, j, false, &max_overlap);
     } else {
-        /* touching pairs are rare: find them with the vector pass, then work out their kicks */
-        if (!c->gap && !(c->gap = malloc(GAP_BATCH * sizeof *c->gap)))
-            die(EXIT_INTERNAL, "out of memory for collisions");
-        const size_t lo = c->list_lo, hi = c->list_hi;
-        const size_t first = c->list_start[from - lo], last = c->list_start[to - lo];
-        for (size_t p0 = first; p0 < last; p0 += GAP_BATCH) {
-            const size_t p1 = last - p0 > GAP_BATCH ? p0 + GAP_BATCH : last;
-            list_gaps(c, g, p0, p1);
-            for (size_t p = p0; p < p1; p++) {
-                if (!(c->gap[p - p0] < 0.0)) continue;
-                const size_t j = c->list[p];
-                contacts += contact_shares(c, g, c->list_owner[p], j, j >= lo && j < hi,
-                                           &max_overlap);
-            }
+        const size_t lo = c->list_lo, hi = c->list_hi, bands = bands_to_check(c);
+        if ((from - lo) % KICK_CHUNK != 0 || ((to - lo) % KICK_CHUNK != 0 && to != hi))
+            die(EXIT_INTERNAL, "collisions of grains %zu..%zu, not whole chunks", from, to);
+        for (size_t k = (from - lo) / KICK_CHUNK; k * KICK_CHUNK < to - lo; k++) {
+            const size_t *band = c->band_start + k * (LIST_BANDS + 1);
+            contacts += list_contacts(c, g, band[0], band[bands], &max_overlap);
         }
     }
     c->contacts_total += contacts;
@@ -459,9 +542,16 @@ void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
     }
 }
 
+bool collider_moved(Collider *c, double farthest_move)
+{
+    c->moved += farthest_move;
+    return c->moved > 0.5 * c->skin;
+}
+
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)
 {
     c->list_valid = false;
+    c->moved = 0.0;
     if (c->model == COLLIDE_NONE || c->search != SEARCH_CELLS) return;
     g->n = g->n_own; /* halo copies, if any, are refreshed afterwards */
     build_cells(c, g, x_lo, x_hi);

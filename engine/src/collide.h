@@ -50,6 +50,16 @@ typedef struct Collider {
     size_t list_lo, list_hi, list_rows, list_capacity;
     size_t *list_start;
     uint32_t *list, *list_owner; /* 32 bits: sedsim holds at most 2e7 grains */
+    /* Within each chunk the entries are grouped in LIST_BANDS bands by how far apart the pair
+     * was beyond contact when the list was built, in steps of skin / LIST_BANDS: chunk k's band
+     * b is entries band_start[k (LIST_BANDS + 1) + b] .. [.. + b + 1] - 1. A pair can touch only
+     * once its grains have moved, together, as far as it was apart, so a step checks only the
+     * bands that the grains' moves since the build can have closed. */
+    size_t *band_start, bands_capacity;
+    uint32_t *band_scratch;    /* room for one chunk's entries while they are grouped */
+    size_t scratch_capacity;
+    double moved;              /* m: bound on how far any grain moved since the regroup */
+    double moved_at_build;     /* m: the bound when the list was built */
     double *gap;               /* scratch: squared distance minus squared contact distance */
     /* a grain may be advanced once the grains up to this many places after it are collided:
      * 0 with the neighbour list (a pair is found at its lower grain, which is collided first),
@@ -69,7 +79,7 @@ void collider_free(Collider *c);
 double soft_contact_time(const Collider *c, double smallest_mass);
 
 /* Grains are advanced in chunks of this many (sedsim.c). */
-enum { KICK_CHUNK = 512 };
+enum { KICK_CHUNK = 512, LIST_BANDS = 8 };
 
 /* Prepares this step's collisions of grains lo..hi-1 (every grain held, own and halo copies,
  * is a partner). x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). The
@@ -77,14 +87,19 @@ enum { KICK_CHUNK = 512 };
  * when it is marked invalid or the range changes. */
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi);
-/* Finds the contacts of grains from..to-1 (within lo..hi, called in increasing order) and
- * records each grain's share, from the state at the start of the step: no grain they touch may
- * have been advanced yet. */
+/* Finds the contacts of grains from..to-1 (within lo..hi, called in increasing order, whole
+ * chunks of KICK_CHUNK grains from lo) and records each grain's share, from the state at the
+ * start of the step: no grain they touch may have been advanced yet. */
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
 /* Adds the kicks of grains start..end-1, one chunk (KICK_CHUNK grains from lo, or the last few),
  * to their velocities; from then on no grain may need their state at the start of the step
  * (every grain within the span after them is collided). */
 void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end);
+
+/* Adds a step's farthest move (m) of any grain to the bound on how far every grain moved since
+ * the regroup. Returns true when the grains are due to be regrouped and the list rebuilt: once
+ * some grain may have moved half the skin. */
+bool collider_moved(Collider *c, double farthest_move);
 
 /* Stores the own grains in cell order, so that neighbours sit together in memory, and marks
  * the neighbour list invalid. Drops the halo copies (refresh them afterwards). */

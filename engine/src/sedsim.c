@@ -300,7 +300,6 @@ static int run_steps(Run *r)
     double x_lo, x_hi;
     cell_range(r, &x_lo, &x_hi);
     const bool collide = r->collider.model != COLLIDE_NONE;
-    double moved = 0.0; /* m: bound on how far any grain moved since the grains were regrouped */
     if (write_frame(r, 0) != 0) return EXIT_OUTPUT;
     if (collide) regroup(r);
     for (long step = 1; step <= r->steps; step++) {
@@ -328,9 +327,7 @@ static int run_steps(Run *r)
             if (par_rank() == 0) report_fast_collisions(r, step, check[0]);
             return EXIT_BLOWUP;
         }
-        moved += check[2];
-        bool regroup_due = moved > 0.5 * r->collider.skin;
-        if (regroup_due) moved = 0.0;
+        bool regroup_due = collide && collider_moved(&r->collider, check[2]);
         exchange(r, regroup_due);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;
