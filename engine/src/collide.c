@@ -234,12 +234,11 @@ static void list_reserve(Collider *c, size_t used, size_t more)
 /* Appends to the list every grain j among sorted[p_begin..p_end) within contact distance plus
  * the skin of grain i, if the pair belongs in i's half of the list (j after i, or j not
  * advanced here). No branches: every candidate is written, and the count moves on for those
- * kept (the tests are hard to predict). Returns the new count. */
-static size_t list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
-                              size_t used, size_t lo, size_t hi)
+ * kept (the tests are hard to predict). The caller reserves the room. Returns the new count. */
+static inline __attribute__((always_inline)) size_t
+list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end, size_t used,
+                size_t lo, size_t hi)
 {
-    if (p_end <= p_begin) return used;
-    list_reserve(c, used, (size_t)(p_end - p_begin));
     const size_t mask = g->constants_mask, *restrict sorted = c->sorted;
     uint32_t *restrict owner = c->list_owner, *restrict partner = c->list;
     const double xi = g->x[i], yi = g->y[i], zi = g->z[i], ri = g->radius[i & mask] + c->skin;
@@ -259,8 +258,9 @@ static size_t list_candidates(Collider *c, const Grains *g, size_t i, long p_beg
 /* The candidates of grain i in sorted[p_begin..p_end): when the cells list the grains in the
  * order they are stored (`in_order`), sorted[p] = p, and the ones i's half of the list never
  * keeps (lo <= j <= i) are not even looked at. */
-static size_t scan_run(Collider *c, const Grains *g, size_t i, long p_begin, long p_end,
-                       size_t used, size_t lo, size_t hi, bool in_order)
+static inline __attribute__((always_inline)) size_t
+scan_run(Collider *c, const Grains *g, size_t i, long p_begin, long p_end, size_t used, size_t lo,
+         size_t hi, bool in_order)
 {
     if (!in_order) return list_candidates(c, g, i, p_begin, p_end, used, lo, hi);
     const long below = p_end < (long)lo ? p_end : (long)lo, above = (long)i + 1;
@@ -359,12 +359,41 @@ static void band_list(Collider *c, const Grains *g)
     }
 }
 
+/* The runs of sorted[] that hold the grains of the cells around cell `at` (itself included),
+ * begin[r] .. end[r] - 1; returns how many. Along the axis that varies fastest, neighbouring
+ * cells are neighbours in memory, so each row of three is one run where the offsets do not
+ * wrap round. */
+static int neighbour_runs(const Collider *c, const long at[3], long begin[27], long end[27])
+{
+    const bool periodic[3] = {c->periodic_x, true, false};
+    const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
+    const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
+    const uint32_t *start = c->cell_start;
+    long off[3][3];
+    int count[3], runs = 0;
+    for (int k = 0; k < 3; k++) count[k] = axis_offsets(c->ncell[k], at[k], periodic[k], off[k]);
+    bool row = true; /* the fast axis' offsets are consecutive */
+    for (int k = 1; k < count[fast]; k++) row = row && off[fast][k] == off[fast][k - 1] + 1;
+    for (int a = 0; a < count[slow]; a++)
+        for (int b = 0; b < count[mid]; b++) {
+            const long base = off[slow][a] * c->stride[slow] + off[mid][b] * c->stride[mid];
+            if (row) {
+                begin[runs] = start[base + off[fast][0]];
+                end[runs++] = start[base + off[fast][count[fast] - 1] + 1];
+                continue;
+            }
+            for (int k = 0; k < count[fast]; k++) {
+                begin[runs] = start[base + off[fast][k]];
+                end[runs++] = start[base + off[fast][k] + 1];
+            }
+        }
+    return runs;
+}
+
 /* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
  * distance plus the skin, listed once, at the grain of lower index; a partner outside [lo, hi)
  * (a halo copy, or a grain another rank advances) is listed at the grain inside. Valid until
- * some grain has moved half a skin. Along the axis that varies fastest, neighbouring cells are
- * neighbours in memory, so their grains are scanned as one run where the offsets do not wrap
- * round. */
+ * some grain has moved half a skin. */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     /* right after collider_sort_grains the cells still hold every grain, in order (unless halo
@@ -379,32 +408,23 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
         c->list_start = malloc(c->list_rows * sizeof *c->list_start);
         if (!c->list_start) die(EXIT_INTERNAL, "out of memory for the neighbour list");
     }
-    const bool periodic[3] = {c->periodic_x, true, false};
-    const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
-    const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
-    const uint32_t *start = c->cell_start;
+    long last_cell = -1, begin[27], end[27];
+    int runs = 0;
+    size_t most = 0; /* candidates in the runs: the room a grain of the cell may need */
     for (size_t i = lo; i < hi; i++) {
         c->list_start[i - lo] = used;
-        long at[3], off[3][3];
-        int count[3];
+        long at[3];
         cell_of_grain(c, g, i, x_lo, at);
-        for (int k = 0; k < 3; k++) count[k] = axis_offsets(c->ncell[k], at[k], periodic[k], off[k]);
-        bool run = true; /* the fast axis' offsets are consecutive */
-        for (int k = 1; k < count[fast]; k++) run = run && off[fast][k] == off[fast][k - 1] + 1;
-        for (int a = 0; a < count[slow]; a++)
-            for (int b = 0; b < count[mid]; b++) {
-                const long base = off[slow][a] * c->stride[slow] + off[mid][b] * c->stride[mid];
-                if (run) {
-                    used = scan_run(c, g, i, start[base + off[fast][0]],
-                                    start[base + off[fast][count[fast] - 1] + 1], used, lo, hi,
-                                    in_order);
-                    continue;
-                }
-                for (int k = 0; k < count[fast]; k++) {
-                    const long cell = base + off[fast][k];
-                    used = scan_run(c, g, i, start[cell], start[cell + 1], used, lo, hi, in_order);
-                }
-            }
+        const long cell = cell_index(c, at[0], at[1], at[2]);
+        if (cell != last_cell) { /* the grains of one cell share their runs */
+            runs = neighbour_runs(c, at, begin, end);
+            most = 0;
+            for (int r = 0; r < runs; r++) most += (size_t)(end[r] - begin[r]);
+            last_cell = cell;
+        }
+        list_reserve(c, used, most);
+        for (int r = 0; r < runs; r++)
+            used = scan_run(c, g, i, begin[r], end[r], used, lo, hi, in_order);
     }
     c->list_start[own] = used;
     c->list_lo = lo, c->list_hi = hi;
