@@ -99,6 +99,7 @@ class Result:
     wall_seconds: float | None = None
     compute_seconds: float | None = None
     communication_seconds: float | None = None
+    setup_seconds: float | None = None  # sedsim: before step 1, left out of wall_seconds
     repeats: int = 0
     status: str = "ok"
     walls: list[float] = field(default_factory=list)
@@ -373,7 +374,7 @@ def run_sedsim(
     if check.returncode != 0:
         res.status = "not available: " + " ".join(check.stderr.split())[:300]
         return res
-    computes, comms = [], []
+    computes, comms, setups = [], [], []
     for rep in range(repeats):
         outdir = tmp / f"sedsim-{label_mode}-{search}-{ranks}-{n}-{rep}"
         cmd = mpirun(ranks) + [str(SEDSIM), *args, "-o", str(outdir)]
@@ -392,9 +393,13 @@ def run_sedsim(
             return res
         per_rank = timing.get("per_rank", [])
         # the step loop without writing the first and last frames (rank 0 writes them; the others
-        # wait for it inside the loop's next exchange, which this keeps)
+        # wait for it inside the loop's next exchange, which this keeps) and without the setup
+        # before step 1 (the first sort and neighbour list), as LAMMPS' Loop time leaves out its
+        # setup; both are kept apart in the csv
         output = float(per_rank[0].get("output_seconds", 0.0)) if per_rank else 0.0
-        res.walls.append(float(timing["wall_seconds"]) - output)
+        setup = float(per_rank[0].get("setup_seconds", 0.0)) if per_rank else 0.0
+        res.walls.append(float(timing["wall_seconds"]) - output - setup)
+        setups.append(setup)
         computes.append(max((r.get("compute_seconds", 0.0) for r in per_rank), default=None))
         comms.append(max((r.get("communication_seconds", 0.0) for r in per_rank), default=None))
         shutil.rmtree(outdir, ignore_errors=True)
@@ -402,6 +407,7 @@ def run_sedsim(
     res.wall_seconds = res.walls[pick]
     res.compute_seconds = computes[pick]
     res.communication_seconds = comms[pick]
+    res.setup_seconds = setups[pick]
     res.repeats = repeats
     return res
 
@@ -428,6 +434,7 @@ def write_csv(results: list[Result], path: Path) -> None:
         "ns_per_particle_step_per_core",
         "compute_seconds",
         "communication_seconds",
+        "setup_seconds",
         "status",
     ]
     with path.open("w", newline="") as f:
@@ -448,6 +455,7 @@ def write_csv(results: list[Result], path: Path) -> None:
                     "" if r.ns is None else f"{r.ns * r.ranks:.4g}",
                     "" if r.compute_seconds is None else f"{r.compute_seconds:.6g}",
                     "" if r.communication_seconds is None else f"{r.communication_seconds:.6g}",
+                    "" if r.setup_seconds is None else f"{r.setup_seconds:.6g}",
                     r.status,
                 ]
             )
@@ -642,8 +650,10 @@ def write_md(
         "collisions with the cell search unless noted, `bed.kind=rough`, random placement "
         "(`initial.placement=random`), grains start at rest, output only the first and last "
         "frames. Wall time is the engine's `timing.json` `wall_seconds` (the step loop) less "
-        "rank 0's `output_seconds` (writing those two frames); compute/communication are the "
-        "largest over the ranks.",
+        "rank 0's `output_seconds` (writing those two frames) and less its `setup_seconds` "
+        "(the first sort of the grains into cells and their first neighbour list, before step "
+        "1: LAMMPS' `Loop time` leaves out its setup too; the csv's `setup_seconds` column "
+        "keeps it); compute/communication are the largest over the ranks.",
         "- LAMMPS (deck `bench/lammps/in.sediment`): `atom_style sphere`, `pair_style gran/hooke` "
         f"(Kn = {KN} N/m, damping for e = {RESTITUTION}, no friction; a contact lasts about 13 "
         "steps), `fix wall/gran` at the bed, `fix gravity` with the buoyant g, `fix nve/sphere`. "

@@ -434,11 +434,17 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     c->rebuilds++;
 }
 
+void collider_prepare(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
+{
+    if (c->search != SEARCH_CELLS) return;
+    if (!c->list_valid || c->list_lo != lo || c->list_hi != hi) build_list(c, g, lo, hi, x_lo, x_hi);
+}
+
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi)
 {
     if (c->search == SEARCH_CELLS) {
-        if (!c->list_valid || c->list_lo != lo || c->list_hi != hi) build_list(c, g, lo, hi, x_lo, x_hi);
+        collider_prepare(c, g, lo, hi, x_lo, x_hi);
         c->span = 0; /* a pair is listed at its lower grain: its higher one is not advanced yet */
     } else c->span = hi - lo; /* all pairs: every grain is a partner of every other */
     c->chunks_lo = lo;

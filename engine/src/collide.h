@@ -81,6 +81,8 @@ double soft_contact_time(const Collider *c, double smallest_mass);
 /* Grains are advanced in chunks of this many (sedsim.c). */
 enum { KICK_CHUNK = 512, LIST_BANDS = 8 };
 
+/* Builds the neighbour list of grains lo..hi-1 if it is due (cells search; see below). */
+void collider_prepare(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi);
 /* Prepares this step's collisions of grains lo..hi-1 (every grain held, own and halo copies,
  * is a partner). x_lo, x_hi: the x range the cells cover (the whole box when periodic_x). The
  * cells search keeps a neighbour list (pairs within contact distance plus the skin), rebuilt

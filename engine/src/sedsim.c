@@ -301,7 +301,13 @@ static int run_steps(Run *r)
     cell_range(r, &x_lo, &x_hi);
     const bool collide = r->collider.model != COLLIDE_NONE;
     if (write_frame(r, 0) != 0) return EXIT_OUTPUT;
-    if (collide) regroup(r);
+    if (collide) { /* the setup: sorted grains and their list before step 1 */
+        double t0 = wall_now();
+        regroup(r);
+        collider_prepare(&r->collider, g, r->domain ? 0 : r->lo, r->domain ? g->n_own : r->hi,
+                         x_lo, x_hi);
+        timer_add(T_SETUP, t0);
+    }
     for (long step = 1; step <= r->steps; step++) {
         size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
@@ -338,13 +344,14 @@ static int run_steps(Run *r)
 
 static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wall, int code)
 {
-    enum { PER_RANK = 10 };
+    enum { PER_RANK = 11 };
     const Collider *col = &r->collider;
     double mine[PER_RANK] = {timer_seconds[T_ADVANCE] + timer_seconds[T_COLLIDE],
                              timer_seconds[T_WAIT], timer_seconds[T_TRANSFER],
                              timer_seconds[T_OUTPUT], wall, (double)col->contacts_total,
                              (double)col->rebuilds, col->max_overlap_seen,
-                             timer_seconds[T_ADVANCE], timer_seconds[T_COLLIDE]};
+                             timer_seconds[T_ADVANCE], timer_seconds[T_COLLIDE],
+                             timer_seconds[T_SETUP]};
     int size = par_size();
     double *all = par_rank() == 0 ? malloc(sizeof mine * (size_t)size) : NULL;
     par_gather_doubles(mine, PER_RANK, all);
@@ -389,6 +396,7 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
         cJSON_AddNumberToObject(e, "waiting_seconds", v[1]);
         cJSON_AddNumberToObject(e, "transfer_seconds", v[2]);
         cJSON_AddNumberToObject(e, "output_seconds", v[3]);
+        cJSON_AddNumberToObject(e, "setup_seconds", v[10]);
         cJSON_AddNumberToObject(e, "wall_seconds", v[4]);
         cJSON_AddItemToArray(per, e);
     }

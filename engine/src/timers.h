@@ -10,6 +10,8 @@ enum TimerPhase {
     T_WAIT,      /* waiting for the other ranks (load imbalance) */
     T_TRANSFER,  /* moving grain data between ranks */
     T_OUTPUT,    /* frames, CSV, progress */
+    T_SETUP,     /* before step 1: the grains' first sort into cells and their first neighbour
+                    list (what LAMMPS does in its setup, outside its loop time) */
     T_TOTAL,
     T_COUNT
 };

@@ -132,6 +132,22 @@ def test_fifty_elastic_grains_in_a_closed_box(sedsim):
         assert (1e-3 - dist).max() < tolerance
 
 
+def test_setup_is_timed_apart_from_the_steps(sedsim):
+    """The first sort into cells and the first neighbour list are the setup, before step 1: they
+    show as setup_seconds, outside compute_seconds, and step 1 does not build the list again."""
+    r = box_of_50(sedsim, "time.duration=1e-5")
+    assert r.returncode == 0, r.stderr
+    timing = r.timing()
+    rank0 = timing["per_rank"][0]
+    assert timing["steps"] == 1 and timing["counters"]["neighbour_list_builds"] == 1
+    assert 0 < rank0["setup_seconds"] < timing["wall_seconds"]
+    together = rank0["setup_seconds"] + rank0["compute_seconds"] + rank0["output_seconds"]
+    assert together <= timing["wall_seconds"]
+    quiet = box_of_50(sedsim, "time.duration=1e-5", "collisions.model=none")
+    assert quiet.returncode == 0, quiet.stderr
+    assert quiet.timing()["per_rank"][0]["setup_seconds"] == 0
+
+
 def test_cells_and_all_pairs_give_identical_trajectories(sedsim):
     cells = box_of_50(sedsim, "collisions.search=cells", "collisions.restitution=0.8")
     pairs = box_of_50(sedsim, "collisions.search=all-pairs", "collisions.restitution=0.8")
