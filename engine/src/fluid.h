@@ -40,23 +40,7 @@ static inline double fluid_table_u(const Fluid *f, double z)
 
 void fluid_init(Fluid *f, const Scene *s);
 
-/* Streamwise fluid velocity (m/s) at height z (m) above the bed. Zero at and below the bed,
- * held at its surface value above the depth H. */
-HOT_INLINE double fluid_u(const Fluid *f, int profile, double z)
-{
-    if (profile == PROFILE_TABLE) return fluid_table_u(f, z);
-    if (z > f->depth) z = f->depth;
-    switch (profile) {
-    case PROFILE_UNIFORM: return f->speed;
-    case PROFILE_LINEAR: return z > 0 ? f->speed * z / f->depth : 0.0;
-    case PROFILE_LOG: { /* taken at z0 or above, so that it is defined and needs no branch */
-        double u = f->ustar_kappa * (fast_log(z > f->z0 ? z : f->z0) - f->log_z0);
-        return blend(z > f->z0, u, 0.0);
-    }
-    case PROFILE_POWER: return z > 0 ? f->speed * pow(z / f->depth, f->exponent) : 0.0;
-    case PROFILE_TABLE: return fluid_table_u(f, z);
-    default: return 0.0;
-    }
-}
+/* fluid_u(f, profile, z), the velocity at height z, is written with the force law, in both
+ * precisions: forces_real.h. */
 
 #endif

@@ -1,0 +1,124 @@
+/* forces_real.h: the flow at a grain and the force law on it, written once for both precisions.
+ *
+ * forces.h includes this file twice (it has no include guard on purpose):
+ *   REAL = double, REAL_NAME(f) = f          the engine's usual arithmetic
+ *   REAL = float,  REAL_NAME(f) = f_single   forces.precision=single: about 7 digits, and twice
+ *                                            as many grains per vector operation
+ * Every constant is written REAL_OF(...), so that the single version stays in single
+ * precision throughout (a double constant would turn the whole expression into double). The
+ * grains' and the fluid's constants are stored in double and taken to REAL where they are used;
+ * in a loop over alike grains the compiler does that once. */
+
+#ifndef REAL
+#error "forces_real.h is included by forces.h with REAL defined"
+#endif
+
+#define REAL_OF(x) ((REAL)(x))
+
+/* Streamwise fluid velocity (m/s) at height z (m) above the bed. Zero at and below the bed,
+ * held at its surface value above the depth H. */
+HOT_INLINE REAL REAL_NAME(fluid_u)(const Fluid *f, int profile, REAL z)
+{
+    if (profile == PROFILE_TABLE) return (REAL)fluid_table_u(f, (double)z);
+    if (z > REAL_OF(f->depth)) z = REAL_OF(f->depth);
+    switch (profile) {
+    case PROFILE_UNIFORM: return REAL_OF(f->speed);
+    case PROFILE_LINEAR: return z > 0 ? REAL_OF(f->speed) * z / REAL_OF(f->depth) : REAL_OF(0.0);
+    case PROFILE_LOG: { /* taken at z0 or above, so that it is defined and needs no branch */
+        const REAL z0 = REAL_OF(f->z0);
+        REAL u = REAL_OF(f->ustar_kappa) * (REAL_NAME(fast_log)(z > z0 ? z : z0) - REAL_OF(f->log_z0));
+        return REAL_NAME(blend)(z > z0, u, REAL_OF(0.0));
+    }
+    case PROFILE_POWER:
+        return z > 0 ? (REAL)(f->speed * pow((double)z / f->depth, f->exponent)) : REAL_OF(0.0);
+    default: return REAL_OF(0.0);
+    }
+}
+
+/* The drag laws, as a relaxation rate (1/s) at relative speed |u| (m/s), given as |u|^2 so that
+ * the usual law needs no square root (it costs as much as a tenth of the force loop). Cd = 24/Re
+ * (1 + 0.15 Re^0.687) is written times Re/24 so that Re = 0 needs no division; Re^0.687 comes
+ * from ln Re^2, and above Re = 1000, where Cd = 0.44, the same exp gives Re itself. With unit
+ * mass constants (stokes = 3 pi mu d, quad = rho_f A / 2) the same function gives the drag
+ * factor F/|u|. */
+HOT_INLINE REAL REAL_NAME(drag_rate)(int law, double cd, REAL stokes_rate, REAL quad_rate,
+                                     REAL re_per_speed, REAL speed2)
+{
+    switch (law) {
+    case DRAG_STOKES: return stokes_rate;
+    case DRAG_CONSTANT: return quad_rate * REAL_OF(cd) * (REAL)sqrt((double)speed2);
+    case DRAG_SCHILLER_NAUMANN: {
+        const REAL re2 = re_per_speed * re_per_speed * speed2;
+        const int viscous = re2 < REAL_OF(1e6);
+        const REAL ln_re = REAL_OF(0.5) * REAL_NAME(fast_log)(re2 >= REAL_MIN ? re2 : REAL_OF(1.0));
+        /* Re^0.687, or Re */
+        REAL power = REAL_NAME(fast_exp)(REAL_NAME(blend)(viscous, REAL_OF(0.687), REAL_OF(1.0)) * ln_re);
+        power = REAL_NAME(blend)(re2 >= REAL_MIN, power, REAL_OF(0.0));
+        return REAL_NAME(blend)(viscous, stokes_rate * (REAL_OF(1.0) + REAL_OF(0.15) * power),
+                                quad_rate * REAL_OF(0.44) * power * (REAL_OF(1.0) / re_per_speed));
+    }
+    default: return REAL_OF(0.0);
+    }
+}
+
+/* The flow a grain feels: at its centre (drag) and at its top and bottom (shear lift, and the
+ * fluid's own rotation that the Magnus force takes the spin relative to), m/s. */
+typedef struct REAL_NAME(FluidSample) {
+    REAL centre, top, bottom;
+} REAL_NAME(FluidSample);
+
+/* The parts of a grain's acceleration (see forces.h). */
+typedef struct REAL_NAME(Accel) {
+    REAL rate;              /* drag relaxation rate, 1/s */
+    REAL ufx;               /* fluid velocity at the grain centre, m/s (x) */
+    REAL ax, ay, az;        /* all other accelerations, m/s^2 */
+} REAL_NAME(Accel);
+
+/* The evaluator in two halves, so that a loop over grains can take the flow of all of them first
+ * and the forces after (two smaller loops make better vector code than one large one):
+ * fluid_sample reads the flow at height z, forces_from_sample gives the acceleration parts of a
+ * grain with force constants in slot c (see grains.h) and velocity (vx, vy, vz). */
+HOT_INLINE REAL_NAME(FluidSample) REAL_NAME(fluid_sample)(const Physics *ph, const ForceLaw law,
+                                                          const Grains *g, size_t c, REAL z)
+{
+    REAL_NAME(FluidSample) u = {REAL_OF(0.0), REAL_OF(0.0), REAL_OF(0.0)};
+    if (law.profile == PROFILE_STILL) return u;
+    u.centre = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z);
+    if (law.lift || law.magnus) {
+        const REAL radius = REAL_OF(g->radius[c]);
+        u.top = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z + radius);
+        u.bottom = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z - radius);
+    }
+    return u;
+}
+
+HOT_INLINE REAL_NAME(Accel)
+REAL_NAME(forces_from_sample)(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+                              REAL_NAME(FluidSample) u, REAL vx, REAL vy, REAL vz)
+{
+    REAL_NAME(Accel) a = {REAL_OF(0.0), u.centre, REAL_OF(0.0), REAL_OF(0.0), REAL_OF(g->body_az[c])};
+    if (law.drag != DRAG_NONE) {
+        REAL ux = u.centre - vx;
+        a.rate = REAL_NAME(drag_rate)(law.drag, ph->drag_coefficient, REAL_OF(g->stokes_rate[c]),
+                                      REAL_OF(g->quad_rate[c]), REAL_OF(g->re_per_speed[c]),
+                                      ux * ux + vy * vy + vz * vz);
+    }
+    if (law.lift) {
+        REAL du_top = u.top - vx, du_bot = u.bottom - vx;
+        a.az += REAL_OF(g->lift_factor[c]) * (du_top * du_top - du_bot * du_bot);
+    }
+    if (law.magnus) { /* C (pi/8) rho_f d^3 (omega - omega_f) x (v - u_f) / m_eff */
+        REAL decay = law.spin_decay ? REAL_NAME(fast_exp)(REAL_OF(-g->spin_rate[c] * ph->time))
+                                    : REAL_OF(1.0);
+        REAL k = REAL_OF(g->magnus_factor[c]);
+        REAL wx = REAL_OF(ph->spin[0]) * decay, wz = REAL_OF(ph->spin[2]) * decay;
+        REAL wy = REAL_OF(ph->spin[1]) * decay - REAL_OF(0.25) * (u.top - u.bottom) / REAL_OF(g->radius[c]);
+        REAL rx = vx - u.centre, ry = vy, rz = vz;
+        a.ax += k * (wy * rz - wz * ry);
+        a.ay += k * (wz * rx - wx * rz);
+        a.az += k * (wx * ry - wy * rx);
+    }
+    return a;
+}
+
+#undef REAL_OF
