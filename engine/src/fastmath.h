@@ -25,29 +25,35 @@
 /* Functions of the force loop: always inlined, so that the loop stays one piece of vector code */
 #define HOT_INLINE static inline __attribute__((always_inline))
 
-/* a * b + c, rounded once where the machine has fused multiply-add */
+/* a * b + c, rounded once where the machine has fused multiply-add (double and single) */
 #if defined(__FMA__) || defined(__AVX512F__)
 #define MUL_ADD(a, b, c) __builtin_fma((a), (b), (c))
+#define MUL_ADD_SINGLE(a, b, c) __builtin_fmaf((a), (b), (c))
 #else
 #define MUL_ADD(a, b, c) ((a) * (b) + (c))
+#define MUL_ADD_SINGLE(a, b, c) ((a) * (b) + (c))
 #endif
 
 /* 1/c and ln c for the centre c of each interval of [1, 2), a compile-time constant */
 #include "fastmath_table.h"
 
-HOT_INLINE double fastmath_bits_to_double(uint64_t u)
-{
-    double d;
-    memcpy(&d, &u, sizeof d);
-    return d;
-}
-
-HOT_INLINE uint64_t fastmath_double_to_bits(double d)
-{
-    uint64_t u;
-    memcpy(&u, &d, sizeof u);
-    return u;
-}
+/* A number's bits as an unsigned integer of its width, and back:
+ * fastmath_double_to_bits, fastmath_bits_to_double, fastmath_float_to_bits, ... */
+#define FASTMATH_BIT_CASTS(real, bits)                                                           \
+    HOT_INLINE real fastmath_bits_to_##real(bits u)                                               \
+    {                                                                                            \
+        real r;                                                                                  \
+        memcpy(&r, &u, sizeof r);                                                                \
+        return r;                                                                                \
+    }                                                                                            \
+    HOT_INLINE bits fastmath_##real##_to_bits(real r)                                             \
+    {                                                                                            \
+        bits u;                                                                                  \
+        memcpy(&u, &r, sizeof u);                                                                \
+        return u;                                                                                \
+    }
+FASTMATH_BIT_CASTS(double, uint64_t)
+FASTMATH_BIT_CASTS(float, uint32_t)
 
 #define FASTMATH_LN2_HI 0x1.62e42fefa3800p-1 /* ln 2 split so that e * LN2_HI is exact */
 #define FASTMATH_LN2_LO 0x1.ef35793c76730p-45
@@ -109,6 +115,47 @@ HOT_INLINE double blend(int when, double a, double b)
     const uint64_t pick_a = (uint64_t)0 - (uint64_t)(when != 0);
     return fastmath_bits_to_double((fastmath_double_to_bits(a) & pick_a) |
                                    (fastmath_double_to_bits(b) & ~pick_a));
+}
+
+/* The same in single precision (forces.precision=single), with the terms a single needs:
+ *   ln x: 32 intervals of [1, 2), |r| < 1/64, ln(1 + r) to r^4 (truncation 2e-10)
+ *   e^y:  |r| <= ln 2 / 2, Taylor series to r^7 (truncation 6e-9 relative)
+ * They run twice as many grains per vector operation as the double ones. */
+
+HOT_INLINE float fast_log_single(float x)
+{
+    uint32_t bits = fastmath_float_to_bits(x);
+    float e = (float)((int32_t)(bits >> 23) - 127);
+    int k = (int)((bits >> (23 - FASTMATH_LOG_SINGLE_BITS)) & (FASTMATH_LOG_SINGLE_INTERVALS - 1));
+    float m = fastmath_bits_to_float((bits & 0x7fffffu) | 0x3f800000u);
+    float r = MUL_ADD_SINGLE(m, fastmath_inv_centre_single[k], -1.0f), r2 = r * r;
+    float q = MUL_ADD_SINGLE(r2, -0.25f, MUL_ADD_SINGLE(r, 1.0f / 3.0f, -0.5f));
+    float log1p_r = MUL_ADD_SINGLE(r2, q, r);
+    return MUL_ADD_SINGLE(e, 0x1.62e430p-1f, fastmath_log_centre_single[k] + log1p_r);
+}
+
+HOT_INLINE float fast_exp_single(float y)
+{
+    y = y < -87.0f ? -87.0f : y > 88.0f ? 88.0f : y;
+    const float shift = 0x1.8p23f;
+    float t = MUL_ADD_SINGLE(y, 0x1.715476p+0f, shift);
+    uint32_t n_bits = fastmath_float_to_bits(t);
+    float n = t - shift;
+    /* ln 2 split so that n * 0x1.62e4p-1 is exact */
+    float r = MUL_ADD_SINGLE(n, -0x1.7f7d1cp-20f, MUL_ADD_SINGLE(n, -0x1.62e4p-1f, y));
+    float r2 = r * r, r4 = r2 * r2;
+    float a0 = MUL_ADD_SINGLE(r, 1.0f, 1.0f), a1 = MUL_ADD_SINGLE(r, 1.0f / 6.0f, 0.5f);
+    float a2 = MUL_ADD_SINGLE(r, 1.0f / 120.0f, 1.0f / 24.0f);
+    float a3 = MUL_ADD_SINGLE(r, 1.0f / 5040.0f, 1.0f / 720.0f);
+    float p = MUL_ADD_SINGLE(MUL_ADD_SINGLE(a3, r2, a2), r4, MUL_ADD_SINGLE(a1, r2, a0));
+    return p * fastmath_bits_to_float((n_bits + 127u) << 23); /* times 2^n */
+}
+
+HOT_INLINE float blend_single(int when, float a, float b)
+{
+    const uint32_t pick_a = (uint32_t)0 - (uint32_t)(when != 0);
+    return fastmath_bits_to_float((fastmath_float_to_bits(a) & pick_a) |
+                                  (fastmath_float_to_bits(b) & ~pick_a));
 }
 
 HOT_INLINE double fast_power(double x, double p)

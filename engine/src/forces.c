@@ -12,6 +12,7 @@ void physics_init(Physics *ph, const Scene *s)
     ph->law.lift = s->lift && sheared && s->fluid_density > 0 && s->lift_coefficient > 0;
     ph->law.magnus = s->magnus && s->fluid_density > 0 && s->magnus_coefficient > 0;
     ph->law.spin_decay = s->spin_decay;
+    ph->law.single = s->force_precision == PRECISION_SINGLE;
     for (int k = 0; k < 3; k++) ph->spin[k] = s->spin[k];
     ph->time = 0.0;
     bool need_fluid = flowing && (ph->law.drag != DRAG_NONE || ph->law.lift || ph->law.magnus);

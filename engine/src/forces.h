@@ -19,23 +19,27 @@
 #include "grains.h"
 #include "scene.h"
 
-/* Which parts of the force law a scene switches on. The force loop is compiled once with these
- * as constants for the usual sediment scene (see integrate.c), and once reading them at run
- * time for every other scene. */
+/* Which parts of the force law a scene switches on, and in which precision they are computed.
+ * The force loop is compiled with these as constants for the usual sediment scene (see
+ * integrate.c), and once reading them at run time for every other scene. */
 typedef struct ForceLaw {
     int profile;            /* enum FluidProfile; PROFILE_STILL when no force reads the fluid */
     int drag;               /* enum DragLaw */
     bool lift;              /* lift on and the flow sheared */
     bool magnus;            /* Magnus force on */
     bool spin_decay;
+    bool single;            /* forces.precision=single: evaluated in single precision */
 } ForceLaw;
 
 /* The usual sediment scene's law: log-law flow, Schiller-Naumann drag, shear lift, no Magnus
  * force. The force loop has a compiled copy with these switches as constants (integrate.c). */
 static const ForceLaw sediment_law __attribute__((unused)) = {PROFILE_LOG, DRAG_SCHILLER_NAUMANN,
-                                                              true, false, false};
+                                                              true, false, false, false};
+static const ForceLaw sediment_law_single __attribute__((unused)) = {
+    PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, false, false, true};
 
-/* Whether a scene's law is the sediment law (spin decay only matters with the Magnus force). */
+/* Whether a scene's law is the sediment law, in either precision (spin decay only matters with
+ * the Magnus force). */
 static inline bool is_sediment_law(const ForceLaw *law)
 {
     return law->profile == sediment_law.profile && law->drag == sediment_law.drag &&
@@ -88,10 +92,17 @@ double drag_response_time(const Scene *s, double d, double rho, double speed);
 #undef REAL_MIN
 #undef REAL_NAME
 
-/* The whole evaluator: acceleration parts of a grain at height z with velocity (vx, vy, vz). */
+/* The whole evaluator: acceleration parts of a grain at height z with velocity (vx, vy, vz), in
+ * the law's precision. */
 HOT_INLINE Accel forces_eval(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
                              double z, double vx, double vy, double vz)
 {
+    if (law.single) {
+        const float zs = (float)z, us = (float)vx, vs = (float)vy, ws = (float)vz;
+        const Accel_single a = forces_from_sample_single(
+            ph, law, g, c, fluid_sample_single(ph, law, g, c, zs), us, vs, ws);
+        return (Accel){a.rate, a.ufx, a.ax, a.ay, a.az};
+    }
     return forces_from_sample(ph, law, g, c, fluid_sample(ph, law, g, c, z), vx, vy, vz);
 }
 

@@ -121,4 +121,28 @@ REAL_NAME(forces_from_sample)(const Physics *ph, const ForceLaw law, const Grain
     return a;
 }
 
+/* The flow and the forces of the n grains lo..lo+n-1 (force constants in slot lo + j, or in 0
+ * for alike grains) at heights z[j] with velocities (vx, vy, vz)[j], into the arrays of their
+ * acceleration parts; the flow at their centres, tops and bottoms goes through u_centre, u_top
+ * and u_bottom. The flow of all grains first, then the forces: two loops, which make better
+ * vector code than one large one. */
+HOT_INLINE void REAL_NAME(forces_of_grains)(
+    const Physics *ph, const ForceLaw law, const Grains *g, size_t lo, size_t n, const bool alike,
+    const REAL *restrict z, const REAL *restrict vx, const REAL *restrict vy,
+    const REAL *restrict vz, REAL *restrict u_centre, REAL *restrict u_top,
+    REAL *restrict u_bottom, REAL *restrict rate, REAL *restrict ufx, REAL *restrict ax,
+    REAL *restrict ay, REAL *restrict az)
+{
+    for (size_t j = 0; j < n; j++) {
+        REAL_NAME(FluidSample) u = REAL_NAME(fluid_sample)(ph, law, g, alike ? 0 : lo + j, z[j]);
+        u_centre[j] = u.centre, u_top[j] = u.top, u_bottom[j] = u.bottom;
+    }
+    for (size_t j = 0; j < n; j++) {
+        const REAL_NAME(FluidSample) u = {u_centre[j], u_top[j], u_bottom[j]};
+        REAL_NAME(Accel) A = REAL_NAME(forces_from_sample)(ph, law, g, alike ? 0 : lo + j, u,
+                                                           vx[j], vy[j], vz[j]);
+        rate[j] = A.rate, ufx[j] = A.ufx, ax[j] = A.ax, ay[j] = A.ay, az[j] = A.az;
+    }
+}
+
 #undef REAL_OF

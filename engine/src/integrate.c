@@ -204,6 +204,13 @@ typedef struct BlockAccel {
     double rate[BLOCK], ufx[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK];
 } BlockAccel;
 
+/* forces.precision=single: the forces' input, the flow and the forces of a block, in single. */
+typedef struct BlockSingle {
+    float z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK];
+    float u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK];
+    float rate[BLOCK], ufx[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK];
+} BlockSingle;
+
 /* A block's working arrays: the flow and the forces at the start of the step; the state at the
  * start (after the kicks) and which grains need a bed, lid or wrap correction, for the
  * corrections; the new state of integrators that do not write it in place. */
@@ -213,6 +220,7 @@ typedef struct Block {
     double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow, m/s */
     BlockAccel first, second; /* the forces at the start and at a two-stage integrator's
                                  second point (whose position and velocity sit in z, vx, ...) */
+    BlockSingle single;
     int64_t flagged[BLOCK]; /* as wide as a double, so that the loop stays vector code */
 } Block;
 
@@ -280,21 +288,26 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
     return res;
 }
 
-/* The forces on the n grains of a block at heights z[j] with velocities (vx, vy, vz)[j]: the
- * flow, then the forces, in two loops (smaller loops make better vector code). */
+/* The forces on the n grains of a block at heights z[j] with velocities (vx, vy, vz)[j], in the
+ * law's precision: in single, the heights and velocities are rounded to single first and the
+ * forces taken back to double after. */
 HOT_INLINE void block_forces(const Stepper *st, const ForceLaw law, const Grains *g, size_t lo,
                              size_t n, const bool alike, const double *z, const double *vx,
                              const double *vy, const double *vz, Block *b, BlockAccel *out)
 {
-    for (size_t j = 0; j < n; j++) {
-        FluidSample u = fluid_sample(&st->physics, law, g, alike ? 0 : lo + j, z[j]);
-        b->u_centre[j] = u.centre, b->u_top[j] = u.top, b->u_bottom[j] = u.bottom;
+    if (!law.single) {
+        forces_of_grains(&st->physics, law, g, lo, n, alike, z, vx, vy, vz, b->u_centre, b->u_top,
+                         b->u_bottom, out->rate, out->ufx, out->ax, out->ay, out->az);
+        return;
     }
+    BlockSingle *s = &b->single;
+    for (size_t j = 0; j < n; j++)
+        s->z[j] = (float)z[j], s->vx[j] = (float)vx[j], s->vy[j] = (float)vy[j], s->vz[j] = (float)vz[j];
+    forces_of_grains_single(&st->physics, law, g, lo, n, alike, s->z, s->vx, s->vy, s->vz,
+                            s->u_centre, s->u_top, s->u_bottom, s->rate, s->ufx, s->ax, s->ay, s->az);
     for (size_t j = 0; j < n; j++) {
-        const FluidSample u = {b->u_centre[j], b->u_top[j], b->u_bottom[j]};
-        Accel A = forces_from_sample(&st->physics, law, g, alike ? 0 : lo + j, u, vx[j], vy[j], vz[j]);
-        out->rate[j] = A.rate, out->ufx[j] = A.ufx, out->ax[j] = A.ax, out->ay[j] = A.ay;
-        out->az[j] = A.az;
+        out->rate[j] = s->rate[j], out->ufx[j] = s->ufx[j], out->ax[j] = s->ax[j];
+        out->ay[j] = s->ay[j], out->az[j] = s->az[j];
     }
 }
 
@@ -383,37 +396,42 @@ static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t
 }
 
 /* The sediment scene (log-law flow, Schiller-Naumann drag, shear lift, no Magnus force), one
- * kernel per integrator and per grain population (alike grains read their constants once). */
-#define SEDIMENT_KERNEL(name, integrator, alike)                                                 \
+ * kernel per integrator, per grain population (alike grains read their constants once) and per
+ * precision. */
+#define SEDIMENT_KERNEL(name, integrator, alike, law)                                            \
     static AdvanceResult name(const Stepper *st, Grains *g, size_t lo, size_t hi)                \
     {                                                                                            \
-        return advance_block(st, g, lo, hi, integrator, sediment_law, alike);                   \
+        return advance_block(st, g, lo, hi, integrator, law, alike);                            \
     }
-SEDIMENT_KERNEL(sediment_euler_alike, INT_EULER, true)
-SEDIMENT_KERNEL(sediment_euler_mixed, INT_EULER, false)
-SEDIMENT_KERNEL(sediment_nsv_alike, INT_NSV, true)
-SEDIMENT_KERNEL(sediment_nsv_mixed, INT_NSV, false)
-SEDIMENT_KERNEL(sediment_verlet_alike, INT_VERLET, true)
-SEDIMENT_KERNEL(sediment_verlet_mixed, INT_VERLET, false)
-SEDIMENT_KERNEL(sediment_rk4_alike, INT_RK4, true)
-SEDIMENT_KERNEL(sediment_rk4_mixed, INT_RK4, false)
-SEDIMENT_KERNEL(sediment_exponential_alike, INT_EXPONENTIAL, true)
-SEDIMENT_KERNEL(sediment_exponential_mixed, INT_EXPONENTIAL, false)
+#define SEDIMENT_KERNELS(integrator, tag)                                                        \
+    SEDIMENT_KERNEL(sediment_##tag##_alike, integrator, true, sediment_law)                      \
+    SEDIMENT_KERNEL(sediment_##tag##_mixed, integrator, false, sediment_law)                     \
+    SEDIMENT_KERNEL(sediment_##tag##_alike_single, integrator, true, sediment_law_single)        \
+    SEDIMENT_KERNEL(sediment_##tag##_mixed_single, integrator, false, sediment_law_single)
+SEDIMENT_KERNELS(INT_EULER, euler)
+SEDIMENT_KERNELS(INT_NSV, nsv)
+SEDIMENT_KERNELS(INT_VERLET, verlet)
+SEDIMENT_KERNELS(INT_RK4, rk4)
+SEDIMENT_KERNELS(INT_EXPONENTIAL, exponential)
+
+/* [integrator][mixed][single], in the order of enum Integrator */
+static const AdvanceBlock sediment_kernels[5][2][2] = {
+    {{sediment_euler_alike, sediment_euler_alike_single},
+     {sediment_euler_mixed, sediment_euler_mixed_single}},
+    {{sediment_nsv_alike, sediment_nsv_alike_single}, {sediment_nsv_mixed, sediment_nsv_mixed_single}},
+    {{sediment_verlet_alike, sediment_verlet_alike_single},
+     {sediment_verlet_mixed, sediment_verlet_mixed_single}},
+    {{sediment_rk4_alike, sediment_rk4_alike_single}, {sediment_rk4_mixed, sediment_rk4_mixed_single}},
+    {{sediment_exponential_alike, sediment_exponential_alike_single},
+     {sediment_exponential_mixed, sediment_exponential_mixed_single}},
+};
 
 static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
 {
     const ForceLaw *law = &st->physics.law;
-    if (!is_sediment_law(law))
+    if (!is_sediment_law(law) || st->integrator < INT_EULER || st->integrator > INT_EXPONENTIAL)
         return advance_any;
-    const bool alike = g->constants_mask == 0;
-    switch (st->integrator) {
-    case INT_EULER: return alike ? sediment_euler_alike : sediment_euler_mixed;
-    case INT_NSV: return alike ? sediment_nsv_alike : sediment_nsv_mixed;
-    case INT_VERLET: return alike ? sediment_verlet_alike : sediment_verlet_mixed;
-    case INT_RK4: return alike ? sediment_rk4_alike : sediment_rk4_mixed;
-    case INT_EXPONENTIAL: return alike ? sediment_exponential_alike : sediment_exponential_mixed;
-    }
-    return advance_any;
+    return sediment_kernels[st->integrator][g->constants_mask != 0][law->single];
 }
 
 void advance_merge(AdvanceResult *into, AdvanceResult part)

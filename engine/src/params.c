@@ -22,6 +22,7 @@ static const char *const distribution_choices[] = {"fixed", "uniform", "normal",
 static const char *const integrator_choices[] = {"euler", "nsv", "verlet", "rk4", "exponential",
                                                  NULL};
 static const char *const mode_choices[] = {"replicated", "domain", NULL};
+static const char *const precision_choices[] = {"double", "single", NULL};
 
 #define AT(field) offsetof(Scene, field)
 #define NUM(key, unit, def, lo, hi, field, help) {key, P_NUMBER, unit, def, lo, hi, NULL, AT(field), help}
@@ -88,6 +89,12 @@ const ParamSpec param_table[] = {
         "coefficient C of the Magnus force"),
     VEC3("initial.spin", "rad/s", "[0, 0, 0]", -1e5, 1e5, spin,
          "angular velocity [wx, wy, wz] of every grain at t = 0 (forces.magnus)"),
+    CHOICE("forces.precision", "\"double\"", precision_choices, force_precision,
+           "arithmetic of the flow and the forces on each grain: double, or single (about 7 "
+           "digits, and twice the grains per vector operation: for many-grain runs, where the "
+           "force law is most of a step). Positions, velocities, the integrator and the "
+           "collisions stay double; single's rounding sets a floor of about 1e-7 under the "
+           "integrators' error (bench/results/work_precision.md)"),
     BOOL("forces.spin_decay", "true", spin_decay,
          "the fluid's viscous torque slows the spin: omega(t) = omega0 exp(-60 mu t / (rho_s d^2))"),
 

@@ -35,6 +35,7 @@ typedef struct ListedGrain {
 } ListedGrain;
 enum Integrator { INT_EULER, INT_NSV, INT_VERLET, INT_RK4, INT_EXPONENTIAL };
 enum ParallelMode { MODE_REPLICATED, MODE_DOMAIN };
+enum ForcePrecision { PRECISION_DOUBLE, PRECISION_SINGLE };
 
 typedef struct Scene {
     /* particles */
@@ -67,6 +68,7 @@ typedef struct Scene {
     double spin[3];            /* rad/s: every grain's angular velocity at t = 0 */
     bool spin_decay;           /* viscous torque slows the spin (Stokes rotation) */
     double added_mass_coefficient; /* Cm */
+    int force_precision;       /* enum ForcePrecision: arithmetic of the force law */
     /* bed */
     int bed_kind;              /* enum BedKind */
     double bed_restitution;    /* normal coefficient of restitution at the bed */

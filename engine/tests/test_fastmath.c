@@ -1,4 +1,5 @@
-/* test_fastmath.c: fast_log, fast_exp and fast_power against libm over many decades.
+/* test_fastmath.c: fast_log, fast_exp and fast_power against libm over many decades, and the
+ * single-precision fast_log_single and fast_exp_single against libm's double results.
  * Prints the largest errors and exits 1 when one passes its bound. */
 #include <math.h>
 #include <stdint.h>
@@ -8,7 +9,7 @@
 
 int main(void)
 {
-    double worst_pow = 0.0, worst_log = 0.0, worst_exp = 0.0;
+    double worst_pow = 0.0, worst_log = 0.0, worst_exp = 0.0, worst_logf = 0.0, worst_expf = 0.0;
     uint64_t state = 0x9E3779B97F4A7C15ull;
     for (long i = 0; i < 2000000; i++) {
         state = state * 6364136223846793005ull + 1442695040888963407ull;
@@ -22,12 +23,20 @@ int main(void)
         if (rp > worst_pow) worst_pow = rp;
         if (rl > worst_log) worst_log = rl;
         if (re > worst_exp) worst_exp = re;
+        float xf = (float)pow(10.0, -37.0 + 75.0 * u), yf = (float)(-87.0 + 175.0 * u);
+        double rlf = fabs(fast_log_single(xf) - log(xf)) / fmax(1.0, fabs(log(xf)));
+        double ref = fabs(fast_exp_single(yf) / exp(yf) - 1.0);
+        if (rlf > worst_logf) worst_logf = rlf;
+        if (ref > worst_expf) worst_expf = ref;
     }
     /* the edges: x below the normal range gives 0; exact values where they exist */
     int bad = fast_power(0.0, 0.687) != 0.0 || fast_power(1e-320, 0.687) != 0.0 ||
               fast_log(1.0) != 0.0 || fast_exp(0.0) != 1.0 || fast_power(1.0, 0.687) != 1.0 ||
-              !(fast_exp(-1000.0) < 1e-300) || !isfinite(fast_exp(1000.0));
-    printf("max relative error: x^0.687 %.3g, ln x %.3g, e^y %.3g; edges %s\n", worst_pow,
-           worst_log, worst_exp, bad ? "WRONG" : "ok");
-    return bad || worst_pow > 1e-14 || worst_log > 1e-14 || worst_exp > 1e-14;
+              !(fast_exp(-1000.0) < 1e-300) || !isfinite(fast_exp(1000.0)) ||
+              !(fabsf(fast_log_single(1.0f)) < 1e-8f) || fast_exp_single(0.0f) != 1.0f ||
+              !(fast_exp_single(-1000.0f) < 1e-37f) || !isfinite(fast_exp_single(1000.0f));
+    printf("max relative error: x^0.687 %.3g, ln x %.3g, e^y %.3g; single: ln x %.3g, e^y %.3g; "
+           "edges %s\n", worst_pow, worst_log, worst_exp, worst_logf, worst_expf, bad ? "WRONG" : "ok");
+    return bad || worst_pow > 1e-14 || worst_log > 1e-14 || worst_exp > 1e-14 ||
+           worst_logf > 4e-7 || worst_expf > 4e-7;
 }

@@ -79,6 +79,18 @@ def test_same_result_in_every_mode_and_rank_count(tmp_path, serial, mode, ranks)
         )
 
 
+@pytest.mark.parametrize(("mode", "ranks"), [("replicated", 2), ("domain", 3)])
+def test_single_precision_is_the_same_in_every_mode(tmp_path, mode, ranks):
+    """forces.precision=single rounds the same way wherever a grain is stored or advanced."""
+    single = (*SCENE, "forces.precision=single")
+    p = mpirun(tmp_path / "serial", 1, *single)
+    q = mpirun(tmp_path / "run", ranks, *single, f"parallel.mode={mode}")
+    assert p.returncode == 0 and q.returncode == 0, p.stderr + q.stderr
+    serial, state = final_state(tmp_path / "serial"), final_state(tmp_path / "run")
+    scale = np.abs(serial).max(axis=0)
+    assert np.all(np.abs(state - serial) <= 1e-12 * scale), np.abs(state - serial).max(axis=0)
+
+
 @pytest.fixture(scope="module")
 def one_sided(tmp_path_factory) -> Path:
     """Domain mode on 2 ranks with every grain in rank 0's slab (still water: they only settle),
