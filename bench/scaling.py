@@ -37,6 +37,8 @@ SEDSIM = ROOT / "engine" / "build" / "sedsim"
 KERNELS = ROOT / "engine" / "build" / "bench_kernels"
 DECK = ROOT / "bench" / "lammps" / "in.sediment"
 RESULTS = ROOT / "bench" / "results"
+# domain mode with forces.precision=single (the flow and the forces in single precision)
+SINGLE_MODE = "domain-single"
 
 # The scene (SI units).
 D = 5e-4  # grain diameter, m
@@ -76,10 +78,11 @@ LAMMPS_DRAGS = {
 
 CAVEATS = """## Caveats
 
-- The machine has 2 cores shared with other work; the same run varies by up to 1.5x from one
-  try to the next, which is why the fastest of several tries is shown. sedsim's first step builds
-  the neighbour list (later ones reuse it until the grains may have moved half a skin), so the
-  200 timed steps carry that build.
+- The machine has 2 cores shared with other work; the same run varies by up to 2x from one
+  try to the next, which is why the fastest of several tries is shown. sedsim builds its first
+  neighbour list in the setup, which is not timed here (timing.json `setup_seconds`, kept in the
+  csv); the list is rebuilt once the grains may have moved half a skin, and those rebuilds are in
+  the timed steps.
 - On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
   the replicated and domain rows at 1 rank run the same code: their difference is noise.
 - This table always uses wall_seconds / (N steps), not a per-core figure.
@@ -91,7 +94,7 @@ MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 @dataclass
 class Result:
     code: str  # sedsim | lammps
-    mode: str  # replicated | domain | free-stream | lammps
+    mode: str  # replicated | domain | domain-single | free-stream | lammps
     search: str  # cells | all-pairs | none | neighbor-bin
     ranks: int
     n: int
@@ -120,7 +123,8 @@ class Result:
             return f"sedsim free-stream (no collisions) {self.ranks}r"
         if self.search == "all-pairs":
             return f"sedsim replicated all-pairs {self.ranks}r"
-        return f"sedsim {self.mode} {self.ranks} rank{'s' if self.ranks > 1 else ''}"
+        mode = "domain, single-precision forces" if self.mode == SINGLE_MODE else self.mode
+        return f"sedsim {mode} {self.ranks} rank{'s' if self.ranks > 1 else ''}"
 
 
 def box(n: int) -> tuple[float, float, float]:
@@ -306,7 +310,9 @@ def sedsim_schema() -> dict[str, dict]:
     return flat
 
 
-def sedsim_overrides(n: int, steps: int, mode: str, collisions: str, search: str) -> dict[str, str]:
+def sedsim_overrides(
+    n: int, steps: int, mode: str, collisions: str, search: str, precision: str = "double"
+) -> dict[str, str]:
     lx, ly, lz = box(n)
     duration = steps * DT
     over = {
@@ -332,6 +338,7 @@ def sedsim_overrides(n: int, steps: int, mode: str, collisions: str, search: str
         "time.dt": str(DT),
         "time.duration": f"{duration:.10g}",
         "time.integrator": "nsv",
+        "forces.precision": precision,
         "output.interval": f"{duration:.10g}",
         "output.progress": "0",
     }
@@ -364,7 +371,9 @@ def run_sedsim(
 ) -> Result:
     label_mode = "free-stream" if collisions == "none" else mode
     res = Result("sedsim", label_mode, search if collisions != "none" else "none", ranks, n, steps)
-    over = sedsim_overrides(n, steps, mode, collisions, search)
+    precision = "single" if mode == SINGLE_MODE else "double"
+    engine_mode = "domain" if mode == SINGLE_MODE else mode
+    over = sedsim_overrides(n, steps, engine_mode, collisions, search, precision)
     missing = missing_keys(schema, over)
     if missing:
         res.status = "not available: engine lacks " + ", ".join(missing)
@@ -480,7 +489,7 @@ def targets(results: list[Result], sizes: list[int]) -> list[tuple[str, str, str
     """(target, measured, verdict) rows."""
     rows = []
     big = [n for n in (100_000, 1_000_000) if n in sizes]
-    for mode in ("replicated", "domain"):
+    for mode in ("replicated", "domain", SINGLE_MODE):
         vals = {n: ns_of(find(results, "sedsim", mode, 1, n, "cells")) for n in big}
         if not big:
             verdict, meas = "not measured (--quick)", "-"
@@ -512,10 +521,10 @@ def targets(results: list[Result], sizes: list[int]) -> list[tuple[str, str, str
                 "holds" if spread <= 1.3 else "does not hold",
             )
         )
-    for n in big:
-        one = find(results, "sedsim", "domain", 1, n, "cells")
-        two = find(results, "sedsim", "domain", 2, n, "cells")
-        name = f"domain mode 2 ranks >= 1.7x faster than 1 rank, N={n:.0e}"
+    for mode, n in [(mode, n) for mode in ("domain", SINGLE_MODE) for n in big]:
+        one = find(results, "sedsim", mode, 1, n, "cells")
+        two = find(results, "sedsim", mode, 2, n, "cells")
+        name = f"{mode} mode 2 ranks >= 1.7x faster than 1 rank, N={n:.0e}"
         if one is None or two is None or one.wall_seconds is None or two.wall_seconds is None:
             rows.append((name, "-", "not available"))
         else:
@@ -553,13 +562,20 @@ def kernel_costs() -> dict[str, object] | None:
     """engine/build/bench_kernels on the scene's force law and integrator (grains in the caches)."""
     if not KERNELS.exists():
         subprocess.run(["make", "-C", str(ROOT / "engine"), "build/bench_kernels"], check=True)
-    over = sedsim_overrides(4096, 200, "replicated", "none", "cells")
-    args = [f"{k}={v}" for k, v in over.items() if k != "particles.count"]
-    proc = subprocess.run([str(KERNELS), *args], capture_output=True, text=True, timeout=600)
-    if proc.returncode != 0:
-        print("bench_kernels failed:", proc.stderr.strip(), file=sys.stderr)
-        return None
-    return json.loads(proc.stdout)
+    costs: dict[str, object] = {}
+    for precision in ("double", "single"):
+        over = sedsim_overrides(4096, 200, "replicated", "none", "cells", precision)
+        args = [f"{k}={v}" for k, v in over.items() if k != "particles.count"]
+        proc = subprocess.run([str(KERNELS), *args], capture_output=True, text=True, timeout=600)
+        if proc.returncode != 0:
+            print("bench_kernels failed:", proc.stderr.strip(), file=sys.stderr)
+            return None
+        measured = json.loads(proc.stdout)
+        if precision == "double":
+            costs.update(measured)
+        else:
+            costs["advance_in_cache_single"] = measured["advance_in_cache"]
+    return costs
 
 
 KERNEL_ROWS = [
@@ -567,6 +583,10 @@ KERNEL_ROWS = [
         "advance_in_cache",
         "one step of a grain whose data is in the caches: the integrator with "
         "the force law, the bed and wrap corrections, the checks (advance_grains)",
+    ),
+    (
+        "advance_in_cache_single",
+        "the same with forces.precision=single (the flow and the forces in single precision)",
     ),
     (
         "force_law_ns",
@@ -653,7 +673,10 @@ def write_md(
         "rank 0's `output_seconds` (writing those two frames) and less its `setup_seconds` "
         "(the first sort of the grains into cells and their first neighbour list, before step "
         "1: LAMMPS' `Loop time` leaves out its setup too; the csv's `setup_seconds` column "
-        "keeps it); compute/communication are the largest over the ranks.",
+        "keeps it); compute/communication are the largest over the ranks. The "
+        f"`{SINGLE_MODE}` rows are domain mode with `forces.precision=single`: the flow and the "
+        "forces on each grain in single precision (about 7 digits), positions, velocities, the "
+        "integrator and the collisions in double; the other rows are double throughout.",
         "- LAMMPS (deck `bench/lammps/in.sediment`): `atom_style sphere`, `pair_style gran/hooke` "
         f"(Kn = {KN} N/m, damping for e = {RESTITUTION}, no friction; a contact lasts about 13 "
         "steps), `fix wall/gran` at the bed, `fix gravity` with the buoyant g, `fix nve/sphere`. "
@@ -695,8 +718,8 @@ def write_md(
         )
     lines += ["", "## LAMMPS / sedsim (ratio of ns per particle-step; > 1: sedsim faster)", ""]
     lines += ["| N | ranks | LAMMPS deck | LAMMPS ns | sedsim replicated ns | ratio "]
-    lines[-1] += "| sedsim domain ns | ratio |"
-    lines += ["|---|---|---|---|---|---|---|---|"]
+    lines[-1] += "| sedsim domain ns | ratio | sedsim domain, single-precision forces ns | ratio |"
+    lines += ["|---|---|---|---|---|---|---|---|---|---|"]
     for deck in LAMMPS_DRAGS.values():
         for ranks in (1, 2):
             for n in sizes:
@@ -706,11 +729,13 @@ def write_md(
                 lam = ns_of(lam_r)
                 rep = ns_of(find(results, "sedsim", "replicated", ranks, n, "cells"))
                 dom = ns_of(find(results, "sedsim", "domain", ranks, n, "cells"))
+                sgl = ns_of(find(results, "sedsim", SINGLE_MODE, ranks, n, "cells"))
                 r1 = None if lam is None or rep is None else lam / rep
                 r2 = None if lam is None or dom is None else lam / dom
+                r3 = None if lam is None or sgl is None else lam / sgl
                 lines.append(
                     f"| {n:.0e} | {ranks} | {deck} | {fmt(lam)} | {fmt(rep)} | {fmt(r1, '.2f')} "
-                    f"| {fmt(dom)} | {fmt(r2, '.2f')} |"
+                    f"| {fmt(dom)} | {fmt(r2, '.2f')} | {fmt(sgl)} | {fmt(r3, '.2f')} |"
                 )
     lines += [""]
     for deck in LAMMPS_DRAGS.values():
@@ -766,7 +791,7 @@ def plot(results: list[Result], sizes: list[int], stem: Path) -> None:
             return dict(color="tab:green", marker="v", ls=":")
         if r.search == "all-pairs":
             return dict(color="tab:red", marker="x", ls="-")
-        color = "tab:blue" if r.mode == "replicated" else "tab:orange"
+        color = {"replicated": "tab:blue", "domain": "tab:orange"}.get(r.mode, "tab:brown")
         return dict(color=color, marker="o" if r.mode == "replicated" else "^", ls=dashed)
 
     for label, rs in sorted(series.items()):
@@ -797,7 +822,11 @@ def plot(results: list[Result], sizes: list[int], stem: Path) -> None:
 
     any_ratio = False
     for ranks, ls in ((1, "-"), (2, "--")):
-        for mode, color in (("replicated", "tab:blue"), ("domain", "tab:orange")):
+        for mode, color in (
+            ("replicated", "tab:blue"),
+            ("domain", "tab:orange"),
+            (SINGLE_MODE, "tab:brown"),
+        ):
             xs, ys = [], []
             for n in sizes:
                 lam = ns_of(find(results, "lammps", "lammps", ranks, n))
@@ -869,7 +898,7 @@ def main() -> int:
             reps = repeats_for(n, quick)
             configs = [
                 (mode, ranks, "hard-sphere")
-                for mode in ("replicated", "domain")
+                for mode in ("replicated", "domain", SINGLE_MODE)
                 for ranks in (1, 2)
             ] + [("replicated", 1, "none")]
             data = tmp / f"grains-{n}.data"
