@@ -97,6 +97,12 @@ SPEED_DURATION = 10.0
 SPEED_DT = 1e-5
 SPEED_REPEATS = 3
 
+# forces.precision=single against double: the integrator of highest order at the smallest steps
+# of the two smooth cases, where the rounding of the force law shows first
+SINGLE_INTEGRATOR = "rk4"
+SINGLE_STOKES_DT_OVER_TAU = [1e-3, 1e-2, 0.1]
+SINGLE_SALTATION_DTS = [1e-6, 1e-5, 1e-4]
+
 # the error level at which the md compares integrators by wall time
 TARGETS = {"stokes": 1e-6, "saltation": 1e-3, "saltation-flight": 1e-6}
 
@@ -323,11 +329,21 @@ def parallel_map(fn, items: Sequence, jobs: int) -> list:  # type: ignore[no-unt
         return list(pool.map(fn, items))
 
 
-def stokes_points(consts: StokesConstants, workdir: Path, jobs: int) -> list[Point]:
+def stokes_points(
+    consts: StokesConstants,
+    workdir: Path,
+    jobs: int,
+    names: Sequence[str] = tuple(INTEGRATORS),
+    ratios: Sequence[float] = tuple(STOKES_DT_OVER_TAU),
+    extra: dict[str, str] | None = None,
+    timed: bool = True,
+) -> list[Point]:
+    """The Stokes case for the integrators `names` at dt/tau in `ratios`, with `extra` engine
+    keys; `timed`: also time each point."""
     tau = consts.tau
     duration = STOKES_DURATION_TAUS * tau
     distance = float(-consts.z_exact(np.array([duration]))[0] + STOKES_Z0)
-    tasks = [(name, r) for name in INTEGRATORS for r in STOKES_DT_OVER_TAU]
+    tasks = [(name, r) for name in names for r in ratios]
 
     def keys_for(name: str, r: float) -> dict[str, object]:
         dt = r * tau
@@ -337,6 +353,7 @@ def stokes_points(consts: StokesConstants, workdir: Path, jobs: int) -> list[Poi
             "time.dt": dt,
             "time.duration": duration,
             "output.interval": duration / STOKES_FRAMES,
+            **(extra or {}),
         }
 
     def accuracy(task: tuple[str, float]) -> Point:
@@ -354,17 +371,27 @@ def stokes_points(consts: StokesConstants, workdir: Path, jobs: int) -> list[Poi
         return p
 
     points = parallel_map(accuracy, tasks, jobs)
-    for _ in range(timing_passes[0]):
+    for _ in range(timing_passes[0] if timed else 0):
         for p, (name, r) in zip(points, tasks, strict=True):
             measure_time(p, keys_for(name, r), workdir)
     return points
 
 
-def saltation_points(ref: Reference, workdir: Path, jobs: int) -> list[Point]:
-    tasks = [(name, dt) for name in INTEGRATORS for dt in SALTATION_DTS]
+def saltation_points(
+    ref: Reference,
+    workdir: Path,
+    jobs: int,
+    names: Sequence[str] = tuple(INTEGRATORS),
+    dts: Sequence[float] = tuple(SALTATION_DTS),
+    extra: dict[str, str] | None = None,
+    timed: bool = True,
+) -> list[Point]:
+    """The saltation cases (whole run and first flight) for the integrators `names` at the steps
+    `dts`, with `extra` engine keys; `timed`: also time each point."""
+    tasks = [(name, dt) for name in names for dt in dts]
 
     def keys_for(name: str, dt: float) -> dict[str, object]:
-        return {**saltation_keys(), **INTEGRATORS[name], "time.dt": dt}
+        return {**saltation_keys(), **INTEGRATORS[name], "time.dt": dt, **(extra or {})}
 
     def accuracy(task: tuple[str, float]) -> tuple[Point, Point]:
         name, dt = task
@@ -383,7 +410,7 @@ def saltation_points(ref: Reference, workdir: Path, jobs: int) -> list[Point]:
         return full, flight
 
     pairs = parallel_map(accuracy, tasks, jobs)
-    for _ in range(timing_passes[0]):
+    for _ in range(timing_passes[0] if timed else 0):
         for (full, _flight), (name, dt) in zip(pairs, tasks, strict=True):
             measure_time(full, keys_for(name, dt), workdir)
     for full, flight in pairs:
@@ -392,6 +419,63 @@ def saltation_points(ref: Reference, workdir: Path, jobs: int) -> list[Point]:
         if flight.status != "ok":
             flight.error = flight.wall_seconds = flight.ns_per_step = math.nan
     return [p for pair in pairs for p in pair]
+
+
+def single_precision_points(
+    consts: StokesConstants, ref: Reference, workdir: Path, jobs: int
+) -> list[Point]:
+    """The stokes and saltation-flight errors of SINGLE_INTEGRATOR with forces.precision=single
+    (accuracy only: for one grain the step costs the same)."""
+    extra = {"forces.precision": "single"}
+    name = [SINGLE_INTEGRATOR]
+    stokes = stokes_points(
+        consts, workdir, jobs, name, SINGLE_STOKES_DT_OVER_TAU, extra, timed=False
+    )
+    salt = saltation_points(ref, workdir, jobs, name, SINGLE_SALTATION_DTS, extra, timed=False)
+    return [*stokes, *(p for p in salt if p.case == "saltation-flight")]
+
+
+def single_precision_lines(points: Sequence[Point], single: Sequence[Point]) -> list[str]:
+    """The md section comparing single-precision forces with double, dt by dt."""
+    if not single:
+        return []
+    lines = [
+        "## Single-precision forces",
+        "",
+        f"`forces.precision=single` evaluates the flow and the forces in single precision (about "
+        "7 digits) and keeps positions, velocities and the integrator in double. For many grains "
+        "it makes a step cheaper (`scaling.md`); for one grain the step costs the same, and what "
+        f"it changes is the error. {SINGLE_INTEGRATOR}, whose error falls fastest with dt:",
+        "",
+        "| case | dt (s) | error, double | error, single |",
+        "|---|---|---|---|",
+    ]
+    for p in single:
+        twin = [
+            q
+            for q in points
+            if (q.case, q.integrator) == (p.case, SINGLE_INTEGRATOR)
+            and math.isclose(q.dt, p.dt, rel_tol=1e-9)
+        ]
+        double = fmt(twin[0].error) if twin and twin[0].status == "ok" else "-"
+        mine = fmt(p.error) if p.status == "ok" else p.status
+        lines.append(f"| {p.case} | {p.dt:.3g} | {double} | {mine} |")
+    floors = []
+    for case in dict.fromkeys(p.case for p in single):
+        ok = [p.error for p in single if p.case == case and p.status == "ok"]
+        ok = [e for e in ok if math.isfinite(e)]
+        if ok:
+            floors.append(f"{case} {min(ok):.1e}")
+    if floors:
+        lines += [
+            "",
+            "In single precision the error stops falling with dt at about "
+            + ", ".join(floors)
+            + " (the smallest single-precision error of each case): there the rounding of the "
+            "forces, not the time step, sets the error. An error well above that floor is the "
+            "same in both precisions.",
+        ]
+    return lines + [""]
 
 
 def single_grain_speed(workdir: Path) -> dict[str, object]:
@@ -561,6 +645,7 @@ def write_md(
     notes: list[str],
     elapsed: float,
     path: Path,
+    single: Sequence[Point] = (),
 ) -> None:
     tau = consts.tau
     lines = [
@@ -644,6 +729,7 @@ def write_md(
         "",
         *notes,
         "",
+        *single_precision_lines(points, single),
         "## Single-grain speed",
         "",
         f"Default scene, time.duration = {SPEED_DURATION:g} s, time.dt = {SPEED_DT:g} s "
@@ -818,6 +904,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         salt = saltation_points(ref, work, args.jobs)
         print(f"saltation: {len(salt)} points, {time.monotonic() - start:.0f} s", flush=True)
+        single = single_precision_points(consts, ref, work, args.jobs)
         speed = single_grain_speed(work)
     points = [*stokes, *salt]
     salt_floor = max(SALTATION_FIT_MIN_FLOOR, 10 * ref.self_error)
@@ -851,6 +938,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         observations(points),
         elapsed,
         md_path,
+        single,
     )
     for case in ("stokes", "saltation", "saltation-flight"):
         text = ", ".join(f"{n} {fmt(orders[case][n][0], '.2f')}" for n in INTEGRATORS)

@@ -93,7 +93,7 @@ const ParamSpec param_table[] = {
            "arithmetic of the flow and the forces on each grain: double, or single (about 7 "
            "digits, and twice the grains per vector operation: for many-grain runs, where the "
            "force law is most of a step). Positions, velocities, the integrator and the "
-           "collisions stay double; single's rounding sets a floor of about 1e-7 under the "
+           "collisions stay double; single's rounding sets a floor of 1e-8 to 1e-6 under the "
            "integrators' error (bench/results/work_precision.md)"),
     BOOL("forces.spin_decay", "true", spin_decay,
          "the fluid's viscous torque slows the spin: omega(t) = omega0 exp(-60 mu t / (rho_s d^2))"),
