@@ -52,8 +52,10 @@ void collider_free(Collider *c)
     free(c->list_owner);
     free(c->gap);
     free(c->list_start);
-    free(c->band_start);
-    free(c->band_scratch);
+    free(c->check_at);
+    free(c->due_owner);
+    free(c->due_partner);
+    free(c->due_entry);
 }
 
 double soft_contact_time(const Collider *c, double smallest_mass)
@@ -291,71 +293,46 @@ gaps(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
     }
 }
 
-static void list_gaps(const Collider *c, const Grains *g, size_t p0, size_t p1)
+static void list_gaps(const Collider *c, const Grains *g, const uint32_t *owner,
+                      const uint32_t *partner, size_t n)
 {
-    const size_t n = p1 - p0;
-    const uint32_t *owner = c->list_owner + p0, *partner = c->list + p0;
     const double lx = c->length[0], ly = c->length[1];
     if (g->constants_mask == 0)
         gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, true);
     else gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, false);
 }
 
-/* The band of each entry of list[p0..p1) (see Collider.band_start): how far apart the pair is
- * beyond contact, in steps of skin / LIST_BANDS; touching pairs are in band 0. */
-static void entry_bands(const Collider *c, const Grains *g, size_t p0, size_t p1, uint8_t *band)
+/* Entry p's next check_at from the gap (squared distance minus squared contact distance) of its
+ * pair now: half the distance beyond contact on top of the moves so far, less a margin for
+ * rounding; a touching pair is due again at the next step. */
+static inline double next_check(const Collider *c, double gap, double reach)
 {
-    const size_t mask = g->constants_mask;
-    const double per_band = LIST_BANDS / c->skin;
-    for (size_t b0 = p0; b0 < p1; b0 += GAP_BATCH) {
-        const size_t b1 = p1 - b0 > GAP_BATCH ? b0 + GAP_BATCH : p1;
-        list_gaps(c, g, b0, b1);
-        for (size_t p = b0; p < b1; p++) {
-            const double reach = g->radius[c->list_owner[p] & mask] + g->radius[c->list[p] & mask];
-            const double apart = (sqrt(c->gap[p - b0] + reach * reach) - reach) * per_band;
-            band[p - p0] = apart < 1.0 ? 0 : apart >= LIST_BANDS - 1 ? LIST_BANDS - 1 : (uint8_t)apart;
-        }
-    }
+    const double apart = sqrt(fmax(gap + reach * reach, 0.0)) - reach;
+    return c->moved + 0.5 * apart - 1e-6 * c->skin;
 }
 
-/* Groups the entries of each chunk of the list by band (a counting sort). */
-static void band_list(Collider *c, const Grains *g)
+/* The check_at of every entry of the list just built (see Collider.check_at). */
+static void list_checks(Collider *c, const Grains *g, size_t used)
 {
-    if (!c->gap && !(c->gap = malloc(GAP_BATCH * sizeof *c->gap)))
-        die(EXIT_INTERNAL, "out of memory for the neighbour list");
-    const size_t own = c->list_hi - c->list_lo, row = LIST_BANDS + 1;
-    const size_t chunks = (own + KICK_CHUNK - 1) / KICK_CHUNK;
-    if (chunks * row > c->bands_capacity) {
-        free(c->band_start);
-        c->bands_capacity = chunks * row;
-        c->band_start = malloc(c->bands_capacity * sizeof *c->band_start);
-        if (!c->band_start) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    if (!c->gap) {
+        c->gap = malloc(GAP_BATCH * sizeof *c->gap);
+        c->due_owner = malloc(GAP_BATCH * sizeof *c->due_owner);
+        c->due_partner = malloc(GAP_BATCH * sizeof *c->due_partner);
+        c->due_entry = malloc(GAP_BATCH * sizeof *c->due_entry);
+        if (!c->gap || !c->due_owner || !c->due_partner || !c->due_entry)
+            die(EXIT_INTERNAL, "out of memory for the neighbour list");
     }
-    for (size_t k = 0; k < chunks; k++) {
-        const size_t g1 = (k + 1) * KICK_CHUNK < own ? (k + 1) * KICK_CHUNK : own;
-        const size_t p0 = c->list_start[k * KICK_CHUNK], n = c->list_start[g1] - p0;
-        if (n > c->scratch_capacity) {
-            free(c->band_scratch);
-            c->scratch_capacity = 2 * n;
-            c->band_scratch = malloc(c->scratch_capacity * (2 * sizeof(uint32_t) + 1));
-            if (!c->band_scratch) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    double *check_at = realloc(c->check_at, (used ? used : 1) * sizeof *c->check_at);
+    if (!check_at) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    c->check_at = check_at;
+    const size_t mask = g->constants_mask;
+    for (size_t p0 = 0; p0 < used; p0 += GAP_BATCH) {
+        const size_t p1 = used - p0 > GAP_BATCH ? p0 + GAP_BATCH : used;
+        list_gaps(c, g, c->list_owner + p0, c->list + p0, p1 - p0);
+        for (size_t p = p0; p < p1; p++) {
+            const double reach = g->radius[c->list_owner[p] & mask] + g->radius[c->list[p] & mask];
+            check_at[p] = next_check(c, c->gap[p - p0], reach);
         }
-        uint32_t *owner = c->band_scratch, *partner = owner + c->scratch_capacity;
-        uint8_t *band = (uint8_t *)(partner + c->scratch_capacity);
-        entry_bands(c, g, p0, p0 + n, band);
-        size_t *at = c->band_start + k * row;
-        memset(at, 0, row * sizeof *at);
-        for (size_t e = 0; e < n; e++) at[band[e] + 1]++;
-        at[0] = p0;
-        for (size_t b = 0; b < LIST_BANDS; b++) at[b + 1] += at[b];
-        size_t fill[LIST_BANDS];
-        memcpy(fill, at, sizeof fill);
-        for (size_t e = 0; e < n; e++) {
-            const size_t to = fill[band[e]]++ - p0;
-            owner[to] = c->list_owner[p0 + e], partner[to] = c->list[p0 + e];
-        }
-        memcpy(c->list_owner + p0, owner, n * sizeof *owner);
-        memcpy(c->list + p0, partner, n * sizeof *partner);
     }
 }
 
@@ -428,8 +405,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     }
     c->list_start[own] = used;
     c->list_lo = lo, c->list_hi = hi;
-    band_list(c, g);
-    c->moved_at_build = c->moved;
+    list_checks(c, g, used);
     c->list_valid = true;
     c->rebuilds++;
 }
@@ -471,30 +447,31 @@ static int contact_shares(Collider *c, const Grains *g, size_t a, size_t b, bool
     return both ? 2 : 1;
 }
 
-/* How many of a chunk's bands can hold a touching pair now: those apart by less than two
- * grains' moves since the list was built (with a margin for rounding). Right after a build
- * only band 0 is checked; by the time the list is due, all of them. */
-static size_t bands_to_check(const Collider *c)
-{
-    const double closing = 2.0 * (c->moved - c->moved_at_build) + 1e-6 * c->skin;
-    const double reached = closing * (LIST_BANDS / c->skin);
-    return reached >= LIST_BANDS - 1 ? LIST_BANDS : (size_t)reached + 1;
-}
-
-/* The shares of the touching pairs among list entries first..last-1. Touching pairs are rare:
- * they are found with the vector pass, then their kicks worked out one by one. */
+/* The shares of the touching pairs among list entries first..last-1. The entries due (see
+ * Collider.check_at) are picked out without a branch, their gaps found with the vector pass,
+ * and the rare touching pairs' kicks worked out one by one. */
 static long list_contacts(Collider *c, const Grains *g, size_t first, size_t last,
                           double *max_overlap)
 {
     long contacts = 0;
-    const size_t lo = c->list_lo, hi = c->list_hi;
+    const size_t lo = c->list_lo, hi = c->list_hi, mask = g->constants_mask;
+    const double moved = c->moved;
+    uint32_t *restrict owner = c->due_owner, *restrict partner = c->due_partner;
+    size_t *restrict at = c->due_entry;
     for (size_t p0 = first; p0 < last; p0 += GAP_BATCH) {
         const size_t p1 = last - p0 > GAP_BATCH ? p0 + GAP_BATCH : last;
-        list_gaps(c, g, p0, p1);
+        size_t due = 0;
         for (size_t p = p0; p < p1; p++) {
-            if (!(c->gap[p - p0] < 0.0)) continue;
-            const size_t j = c->list[p];
-            contacts += contact_shares(c, g, c->list_owner[p], j, j >= lo && j < hi, max_overlap);
+            owner[due] = c->list_owner[p], partner[due] = c->list[p], at[due] = p;
+            due += c->check_at[p] <= moved;
+        }
+        list_gaps(c, g, owner, partner, due);
+        for (size_t k = 0; k < due; k++) {
+            const size_t i = owner[k], j = partner[k];
+            const double reach = g->radius[i & mask] + g->radius[j & mask];
+            c->check_at[at[k]] = next_check(c, c->gap[k], reach);
+            if (c->gap[k] < 0.0)
+                contacts += contact_shares(c, g, i, j, j >= lo && j < hi, max_overlap);
         }
     }
     return contacts;
@@ -509,13 +486,9 @@ void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
             for (size_t j = 0; j < g->n; j++)
                 if (j != i) contacts += contact_shares(c, g, i, j, false, &max_overlap);
     } else {
-        const size_t lo = c->list_lo, hi = c->list_hi, bands = bands_to_check(c);
-        if ((from - lo) % KICK_CHUNK != 0 || ((to - lo) % KICK_CHUNK != 0 && to != hi))
-            die(EXIT_INTERNAL, "collisions of grains %zu..%zu, not whole chunks", from, to);
-        for (size_t k = (from - lo) / KICK_CHUNK; k * KICK_CHUNK < to - lo; k++) {
-            const size_t *band = c->band_start + k * (LIST_BANDS + 1);
-            contacts += list_contacts(c, g, band[0], band[bands], &max_overlap);
-        }
+        const size_t lo = c->list_lo;
+        contacts = list_contacts(c, g, c->list_start[from - lo], c->list_start[to - lo],
+                                 &max_overlap);
     }
     c->contacts_total += contacts;
     if (max_overlap > c->max_overlap_seen) c->max_overlap_seen = max_overlap;

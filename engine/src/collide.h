@@ -50,16 +50,15 @@ typedef struct Collider {
     size_t list_lo, list_hi, list_rows, list_capacity;
     size_t *list_start;
     uint32_t *list, *list_owner; /* 32 bits: sedsim holds at most 2e7 grains */
-    /* Within each chunk the entries are grouped in LIST_BANDS bands by how far apart the pair
-     * was beyond contact when the list was built, in steps of skin / LIST_BANDS: chunk k's band
-     * b is entries band_start[k (LIST_BANDS + 1) + b] .. [.. + b + 1] - 1. A pair can touch only
-     * once its grains have moved, together, as far as it was apart, so a step checks only the
-     * bands that the grains' moves since the build can have closed. */
-    size_t *band_start, bands_capacity;
-    uint32_t *band_scratch;    /* room for one chunk's entries while they are grouped */
-    size_t scratch_capacity;
+    /* check_at[p]: the value of `moved` from which entry p's pair may touch. Two grains
+     * d - (r_a + r_b) apart beyond contact when last looked at, with `moved` then at m, cannot
+     * touch before `moved` reaches m + (d - r_a - r_b) / 2 (each moved at most the growth of
+     * the bound since), so a step looks only at the entries that are due and sets their next
+     * check_at. Far pairs are looked at every few tens of steps, touching ones every step. */
+    double *check_at;
+    uint32_t *due_owner, *due_partner; /* scratch: the entries due, GAP_BATCH at a time, */
+    size_t *due_entry;                 /* and where they are in the list */
     double moved;              /* m: bound on how far any grain moved since the regroup */
-    double moved_at_build;     /* m: the bound when the list was built */
     double *gap;               /* scratch: squared distance minus squared contact distance */
     /* a grain may be advanced once the grains up to this many places after it are collided:
      * 0 with the neighbour list (a pair is found at its lower grain, which is collided first),
@@ -79,7 +78,7 @@ void collider_free(Collider *c);
 double soft_contact_time(const Collider *c, double smallest_mass);
 
 /* Grains are advanced in chunks of this many (sedsim.c). */
-enum { KICK_CHUNK = 512, LIST_BANDS = 8 };
+enum { KICK_CHUNK = 512 };
 
 /* Builds the neighbour list of grains lo..hi-1 if it is due (cells search; see below). */
 void collider_prepare(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi);
