@@ -339,8 +339,9 @@ static void list_checks(Collider *c, const Grains *g, size_t used)
 /* The runs of sorted[] that hold the grains of the cells around cell `at` (itself included),
  * begin[r] .. end[r] - 1; returns how many. Along the axis that varies fastest, neighbouring
  * cells are neighbours in memory, so each row of three is one run where the offsets do not
- * wrap round. */
-static int neighbour_runs(const Collider *c, const long at[3], long begin[27], long end[27])
+ * wrap round. Cells below index skip_below are left out (-1: none). */
+static int neighbour_runs(const Collider *c, const long at[3], long skip_below, long begin[27],
+                          long end[27])
 {
     const bool periodic[3] = {c->periodic_x, true, false};
     const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
@@ -355,13 +356,17 @@ static int neighbour_runs(const Collider *c, const long at[3], long begin[27], l
         for (int b = 0; b < count[mid]; b++) {
             const long base = off[slow][a] * c->stride[slow] + off[mid][b] * c->stride[mid];
             if (row) {
-                begin[runs] = start[base + off[fast][0]];
-                end[runs++] = start[base + off[fast][count[fast] - 1] + 1];
+                const long first = base + off[fast][0], last = base + off[fast][count[fast] - 1];
+                if (last < skip_below) continue;
+                begin[runs] = start[first];
+                end[runs++] = start[last + 1];
                 continue;
             }
             for (int k = 0; k < count[fast]; k++) {
-                begin[runs] = start[base + off[fast][k]];
-                end[runs++] = start[base + off[fast][k] + 1];
+                const long cell = base + off[fast][k];
+                if (cell < skip_below) continue;
+                begin[runs] = start[cell];
+                end[runs++] = start[cell + 1];
             }
         }
     return runs;
@@ -387,6 +392,9 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     }
     long last_cell = -1, begin[27], end[27];
     int runs = 0;
+    /* grains stored in cell order, all advanced here from index 0 on: a cell below the grain's
+     * own holds only grains before it, which its half of the list never keeps */
+    const bool skip_earlier = in_order && lo == 0;
     size_t most = 0; /* candidates in the runs: the room a grain of the cell may need */
     for (size_t i = lo; i < hi; i++) {
         c->list_start[i - lo] = used;
@@ -394,7 +402,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
         cell_of_grain(c, g, i, x_lo, at);
         const long cell = cell_index(c, at[0], at[1], at[2]);
         if (cell != last_cell) { /* the grains of one cell share their runs */
-            runs = neighbour_runs(c, at, begin, end);
+            runs = neighbour_runs(c, at, skip_earlier ? cell : -1, begin, end);
             most = 0;
             for (int r = 0; r < runs; r++) most += (size_t)(end[r] - begin[r]);
             last_cell = cell;
