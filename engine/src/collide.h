@@ -88,9 +88,9 @@ void collider_prepare(Collider *c, const Grains *g, size_t lo, size_t hi, double
  * when it is marked invalid or the range changes. */
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi);
-/* Finds the contacts of grains from..to-1 (within lo..hi, called in increasing order, whole
- * chunks of KICK_CHUNK grains from lo) and records each grain's share, from the state at the
- * start of the step: no grain they touch may have been advanced yet. */
+/* Finds the contacts of grains from..to-1 (within lo..hi, called in increasing order) and
+ * records each grain's share, from the state at the start of the step: no grain they touch may
+ * have been advanced yet. */
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
 /* Adds the kicks of grains start..end-1, one chunk (KICK_CHUNK grains from lo, or the last few),
  * to their velocities; from then on no grain may need their state at the start of the step
