@@ -99,10 +99,14 @@ static double draw(const Scene *s, const Distribution *dist, uint64_t grain, uin
     return dist->mean;
 }
 
-/* ---- overlap checks for random placement: a hashed grid of cells one largest diameter wide ---- */
+/* ---- overlap checks for random placement: a hashed grid of cells at least one largest
+ * diameter wide. Along the periodic x and y the box holds a whole number of cells, so that the
+ * cells next to one another across the wrap are neighbours in the grid too (with a narrower last
+ * cell, two grains one on each side of the wrap could overlap from cells two apart). */
 
 typedef struct PlacedGrid {
-    double cell;
+    double cell[3];   /* m */
+    long count[2];    /* cells along x and y */
     size_t mask;
     long *head, *next;
 } PlacedGrid;
@@ -113,17 +117,24 @@ static size_t cell_hash(long ix, long iy, long iz, size_t mask)
     return (size_t)h & mask;
 }
 
+static void placed_cell(const PlacedGrid *pg, double x, double y, double z, long at[3])
+{
+    const double pos[3] = {x, y, z};
+    for (int k = 0; k < 3; k++) at[k] = (long)floor(pos[k] / pg->cell[k]);
+    for (int k = 0; k < 2; k++) at[k] = (at[k] % pg->count[k] + pg->count[k]) % pg->count[k];
+}
 
 static int overlaps(const PlacedGrid *pg, const Grains *g, const Scene *s, double x, double y,
                     double z, double r)
 {
-    long cx = (long)floor(x / pg->cell), cy = (long)floor(y / pg->cell), cz = (long)floor(z / pg->cell);
-    long nx = (long)ceil(s->domain_size[0] / pg->cell), ny = (long)ceil(s->domain_size[1] / pg->cell);
+    long at[3];
+    placed_cell(pg, x, y, z, at);
+    const long nx = pg->count[0], ny = pg->count[1];
     for (long a = -1; a <= 1; a++)
         for (long b = -1; b <= 1; b++)
             for (long c = -1; c <= 1; c++) {
-                long ix = ((cx + a) % nx + nx) % nx, iy = ((cy + b) % ny + ny) % ny;
-                for (long j = pg->head[cell_hash(ix, iy, cz + c, pg->mask)]; j >= 0; j = pg->next[j]) {
+                long ix = ((at[0] + a) % nx + nx) % nx, iy = ((at[1] + b) % ny + ny) % ny;
+                for (long j = pg->head[cell_hash(ix, iy, at[2] + c, pg->mask)]; j >= 0; j = pg->next[j]) {
                     double dx = nearest_image(x - g->x[j], s->domain_size[0]);
                     double dy = nearest_image(y - g->y[j], s->domain_size[1]);
                     double dz = z - g->z[j], reach = r + g->radius[j];
@@ -133,11 +144,11 @@ static int overlaps(const PlacedGrid *pg, const Grains *g, const Scene *s, doubl
     return 0;
 }
 
-static void insert(PlacedGrid *pg, const Scene *s, const Grains *g, size_t i)
+static void insert(PlacedGrid *pg, const Grains *g, size_t i)
 {
-    long nx = (long)ceil(s->domain_size[0] / pg->cell), ny = (long)ceil(s->domain_size[1] / pg->cell);
-    long ix = (long)floor(g->x[i] / pg->cell) % nx, iy = (long)floor(g->y[i] / pg->cell) % ny;
-    size_t h = cell_hash(ix, iy, (long)floor(g->z[i] / pg->cell), pg->mask);
+    long at[3];
+    placed_cell(pg, g->x[i], g->y[i], g->z[i], at);
+    size_t h = cell_hash(at[0], at[1], at[2], pg->mask);
     pg->next[i] = pg->head[h];
     pg->head[h] = (long)i;
 }
@@ -162,7 +173,11 @@ static int place_random(const Scene *s, Grains *g, Diag *d)
     double lo[3], hi[3], dmax = 0.0;
     fill_box(s, lo, hi);
     for (size_t i = 0; i < g->n; i++) dmax = fmax(dmax, g->diameter[i]);
-    PlacedGrid pg = {.cell = dmax};
+    PlacedGrid pg = {.cell = {dmax, dmax, dmax}};
+    for (int k = 0; k < 2; k++) {
+        pg.count[k] = (long)fmax(1.0, floor(s->domain_size[k] / dmax));
+        pg.cell[k] = s->domain_size[k] / (double)pg.count[k];
+    }
     size_t buckets = 1;
     while (buckets < 2 * g->n) buckets <<= 1;
     pg.mask = buckets - 1;
@@ -180,7 +195,7 @@ static int place_random(const Scene *s, Grains *g, Diag *d)
             if (hi[2] - lo[2] < 2 * r) break;
             if (overlaps(&pg, g, s, x, y, z, r)) continue;
             g->x[i] = x, g->y[i] = y, g->z[i] = z;
-            insert(&pg, s, g, i);
+            insert(&pg, g, i);
             placed = 1;
         }
         if (!placed) {

@@ -195,6 +195,27 @@ def test_distributions_and_placement(sedsim):
     assert (pos[:, 2] - d / 2 >= 5e-4 - 1e-12).all(), "grains start above the rough bed"
 
 
+def test_random_placement_leaves_no_overlap_across_the_periodic_sides(sedsim):
+    """A box that is no whole number of grain diameters wide: grains near x = 0 and x = Lx (and
+    y) are neighbours across the wrap, and the placement must see them so."""
+    side, count, d = 0.02011, 3000, 5e-4
+    r = sedsim(
+        f"particles.count={count}",
+        "initial.placement=random",
+        f"domain.size=[{side},{side},0.01]",
+        f"particles.diameter={d}",
+        "time.duration=0",
+    )
+    assert r.returncode == 0, r.stderr
+    pos = r.frames()["position"][0]
+    overlapping = 0
+    for i in range(count - 1):
+        delta = pos[i + 1 :] - pos[i]
+        delta[:, :2] -= side * np.round(delta[:, :2] / side)
+        overlapping += int((np.linalg.norm(delta, axis=1) < d * (1 - 1e-12)).sum())
+    assert overlapping == 0, f"{overlapping} pairs overlap through the periodic sides"
+
+
 def test_region_too_small_is_refused(sedsim):
     r = sedsim(
         "particles.count=1000", "initial.placement=lattice", "domain.size=[0.005,0.005,0.005]"
