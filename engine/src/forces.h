@@ -75,7 +75,7 @@ double settling_speed(const Scene *s, double d, double rho);
 double drag_response_time(const Scene *s, double d, double rho, double speed);
 
 /* The flow, the drag laws and the evaluator, in double (fluid_u, drag_rate, FluidSample, Accel,
- * fluid_sample, forces_from_sample) and in single precision (the same names ending in _single,
+ * fluid_sample, forces_from_sample, forces_at, forces_of_grains) and in single precision (the same names ending in _single,
  * for forces.precision=single): forces_real.h, written once for both. */
 #define REAL double
 #define REAL_MIN DBL_MIN
@@ -92,18 +92,14 @@ double drag_response_time(const Scene *s, double d, double rho, double speed);
 #undef REAL_MIN
 #undef REAL_NAME
 
-/* The whole evaluator: acceleration parts of a grain at height z with velocity (vx, vy, vz), in
- * the law's precision. */
+/* The whole evaluator in the law's precision: acceleration parts of a grain at height z with
+ * velocity (vx, vy, vz). */
 HOT_INLINE Accel forces_eval(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
                              double z, double vx, double vy, double vz)
 {
-    if (law.single) {
-        const float zs = (float)z, us = (float)vx, vs = (float)vy, ws = (float)vz;
-        const Accel_single a = forces_from_sample_single(
-            ph, law, g, c, fluid_sample_single(ph, law, g, c, zs), us, vs, ws);
-        return (Accel){a.rate, a.ufx, a.ax, a.ay, a.az};
-    }
-    return forces_from_sample(ph, law, g, c, fluid_sample(ph, law, g, c, z), vx, vy, vz);
+    if (!law.single) return forces_at(ph, law, g, c, z, vx, vy, vz);
+    const Accel_single a = forces_at_single(ph, law, g, c, (float)z, (float)vx, (float)vy, (float)vz);
+    return (Accel){a.rate, a.ufx, a.ax, a.ay, a.az};
 }
 
 #endif

@@ -121,6 +121,15 @@ REAL_NAME(forces_from_sample)(const Physics *ph, const ForceLaw law, const Grain
     return a;
 }
 
+/* The whole evaluator: acceleration parts of a grain at height z with velocity (vx, vy, vz). */
+HOT_INLINE REAL_NAME(Accel) REAL_NAME(forces_at)(const Physics *ph, const ForceLaw law,
+                                                 const Grains *g, size_t c, REAL z, REAL vx,
+                                                 REAL vy, REAL vz)
+{
+    return REAL_NAME(forces_from_sample)(ph, law, g, c, REAL_NAME(fluid_sample)(ph, law, g, c, z),
+                                         vx, vy, vz);
+}
+
 /* The flow and the forces of the n grains lo..lo+n-1 (force constants in slot lo + j, or in 0
  * for alike grains) at heights z[j] with velocities (vx, vy, vz)[j], into the arrays of their
  * acceleration parts; the flow at their centres, tops and bottoms goes through u_centre, u_top

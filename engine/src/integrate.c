@@ -415,16 +415,12 @@ SEDIMENT_KERNELS(INT_RK4, rk4)
 SEDIMENT_KERNELS(INT_EXPONENTIAL, exponential)
 
 /* [integrator][mixed][single], in the order of enum Integrator */
+#define SEDIMENT_ROW(tag)                                                                        \
+    {{sediment_##tag##_alike, sediment_##tag##_alike_single},                                    \
+     {sediment_##tag##_mixed, sediment_##tag##_mixed_single}}
 static const AdvanceBlock sediment_kernels[5][2][2] = {
-    {{sediment_euler_alike, sediment_euler_alike_single},
-     {sediment_euler_mixed, sediment_euler_mixed_single}},
-    {{sediment_nsv_alike, sediment_nsv_alike_single}, {sediment_nsv_mixed, sediment_nsv_mixed_single}},
-    {{sediment_verlet_alike, sediment_verlet_alike_single},
-     {sediment_verlet_mixed, sediment_verlet_mixed_single}},
-    {{sediment_rk4_alike, sediment_rk4_alike_single}, {sediment_rk4_mixed, sediment_rk4_mixed_single}},
-    {{sediment_exponential_alike, sediment_exponential_alike_single},
-     {sediment_exponential_mixed, sediment_exponential_mixed_single}},
-};
+    SEDIMENT_ROW(euler), SEDIMENT_ROW(nsv), SEDIMENT_ROW(verlet), SEDIMENT_ROW(rk4),
+    SEDIMENT_ROW(exponential)};
 
 static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
 {

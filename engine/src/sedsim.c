@@ -259,6 +259,13 @@ static void exchange(Run *r, bool regroup_due)
     }
 }
 
+/* The grains this rank advances, lo..hi-1: its own (domain), or its share (replicated). */
+static void advanced_range(const Run *r, size_t *lo, size_t *hi)
+{
+    *lo = r->domain ? 0 : r->lo;
+    *hi = r->domain ? r->grains.n_own : r->hi;
+}
+
 /* Collisions and the advance of grains lo..hi-1, interleaved chunk by chunk: a chunk is
  * advanced as soon as its grains have their kicks and no grain still to be collided needs their
  * state (collider span), so that the grains' data is read from memory once per step and the
@@ -305,12 +312,14 @@ static int run_steps(Run *r)
     if (collide) { /* the setup: sorted grains and their list before step 1 */
         double t0 = wall_now();
         regroup(r);
-        collider_prepare(&r->collider, g, r->domain ? 0 : r->lo, r->domain ? g->n_own : r->hi,
-                         x_lo, x_hi);
+        size_t lo, hi;
+        advanced_range(r, &lo, &hi);
+        collider_prepare(&r->collider, g, lo, hi, x_lo, x_hi);
         timer_add(T_SETUP, t0);
     }
     for (long step = 1; step <= r->steps; step++) {
-        size_t lo = r->domain ? 0 : r->lo, hi = r->domain ? g->n_own : r->hi;
+        size_t lo, hi;
+        advanced_range(r, &lo, &hi);
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
         AdvanceResult res = collide_and_advance(r, lo, hi, x_lo, x_hi);
 
