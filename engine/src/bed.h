@@ -71,6 +71,21 @@ static inline void bed_rough_contact(double x[3], double v[3], double radius, do
         }
 }
 
+/* Whether a grain at (x, y, z) may touch the rough bed: whether it is within reach of the bed
+ * grain nearest to it along the bed (every other one is farther along the bed, at the same
+ * height difference). Branch-free, for the advance's vector pass, which hands only the grains
+ * it flags to bed_rough_contact. The lattice is found with the inverse spacings (a product,
+ * not a quotient); the margin covers their rounding, so that no grain that touches is missed. */
+static inline int bed_rough_near(double x, double y, double z, double radius, double bed_d,
+                                 double spacing_x, double spacing_y, double per_x, double per_y)
+{
+    const double bed_r = 0.5 * bed_d, reach = radius + bed_r;
+    const double nx = x - (floor(x * per_x) + 0.5) * spacing_x;
+    const double ny = y - (floor(y * per_y) + 0.5) * spacing_y;
+    const double nz = z - bed_r;
+    return nx * nx + ny * ny + nz * nz < reach * reach * (1.0 + 1e-9);
+}
+
 /* The lid at z = Lz: a grain reaching it is mirrored back with restitution e. */
 static inline void top_wall_contact(double x[3], double v[3], double radius, double top, double e)
 {

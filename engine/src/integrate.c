@@ -327,8 +327,11 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const Grains local_grains = *grains, *g = &local_grains;
     double *restrict X = g->x, *restrict Y = g->y, *restrict Z = g->z;
     double *restrict VX = g->vx, *restrict VY = g->vy, *restrict VZ = g->vz;
-    const double bed_zone = st->bed_kind == BED_NONE   ? -INFINITY
-                            : st->bed_kind == BED_ROUGH ? st->bed_grain_diameter : 0.0;
+    /* grains below one radius touch the floor (flat bed, and under a rough bed's grains) */
+    const double floor_zone = st->bed_kind == BED_NONE ? -INFINITY : 0.0;
+    const bool rough = st->bed_kind == BED_ROUGH;
+    const double bed_d = st->bed_grain_diameter, sx = st->bed_spacing_x, sy = st->bed_spacing_y;
+    const double per_x = 1.0 / sx, per_y = 1.0 / sy; /* bed grains per metre */
     const double top = st->top, lx = st->wrap_x ? st->length_x : INFINITY, ly = st->length_y;
     const double left = st->wrap_x ? 0.0 : -INFINITY;
     Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
@@ -375,8 +378,9 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
             b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
         }
         const double r = g->radius[c];
-        b->flagged[j] = (x[2] < r + bed_zone) | (x[2] + r > top) | (x[0] < left) | (x[0] >= lx) |
-                        (x[1] < 0.0) | (x[1] >= ly);
+        b->flagged[j] = (x[2] < r + floor_zone) | (x[2] + r > top) | (x[0] < left) |
+                        (x[0] >= lx) | (x[1] < 0.0) | (x[1] >= ly) |
+                        (rough & bed_rough_near(x[0], x[1], x[2], r, bed_d, sx, sy, per_x, per_y));
     }
     if (!in_place) {
         const size_t bytes = n * sizeof(double);
