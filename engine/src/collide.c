@@ -427,10 +427,7 @@ void collider_prepare(Collider *c, const Grains *g, size_t lo, size_t hi, double
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi)
 {
-    if (c->search == SEARCH_CELLS) {
-        collider_prepare(c, g, lo, hi, x_lo, x_hi);
-        c->span = 0; /* a pair is listed at its lower grain: its higher one is not advanced yet */
-    } else c->span = hi - lo; /* all pairs: every grain is a partner of every other */
+    collider_prepare(c, g, lo, hi, x_lo, x_hi);
     c->chunks_lo = lo;
     const size_t chunks = (hi - lo + KICK_CHUNK - 1) / KICK_CHUNK;
     if (chunks > c->chunks_capacity) {
@@ -513,11 +510,10 @@ static void sort_by_partner(PairKick *k, size_t n)
     }
 }
 
-void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
+/* The kicks of one chunk: grains start..end-1, the chunk-th KICK_CHUNK from chunks_lo. */
+static void apply_chunk_kicks(Collider *c, Grains *g, size_t chunk, size_t start, size_t end)
 {
-    const size_t n = end - start, chunk = (start - c->chunks_lo) / KICK_CHUNK;
-    if ((start - c->chunks_lo) % KICK_CHUNK != 0 || n > KICK_CHUNK)
-        die(EXIT_INTERNAL, "kicks applied to grains %zu..%zu, not one chunk", start, end);
+    const size_t n = end - start;
     const PairKick *share = c->chunk[chunk].share;
     const size_t taken = c->chunk[chunk].count;
     if (taken == 0) return; /* most chunks have none */
@@ -547,6 +543,13 @@ void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end)
         g->vx[i] += kick[0], g->vy[i] += kick[1], g->vz[i] += kick[2];
         from = to;
     }
+}
+
+void collider_apply_kicks(Collider *c, Grains *g, size_t lo, size_t hi)
+{
+    if (lo != c->chunks_lo) die(EXIT_INTERNAL, "kicks applied from grain %zu, found from %zu", lo, c->chunks_lo);
+    for (size_t start = lo, chunk = 0; start < hi; start += KICK_CHUNK, chunk++)
+        apply_chunk_kicks(c, g, chunk, start, hi - start > KICK_CHUNK ? start + KICK_CHUNK : hi);
 }
 
 bool collider_moved(Collider *c, double farthest_move)

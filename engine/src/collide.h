@@ -36,8 +36,8 @@ typedef struct Collider {
     size_t *sorted;
     size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
     /* this step's kicks: each grain's share of each contact, kept with the chunk of KICK_CHUNK
-     * grains (from chunks_lo on) it falls in until that chunk is advanced
-     * (collider_apply_kicks sums them per grain, in partner-id order) */
+     * grains (from chunks_lo on) it falls in (collider_apply_kicks sums them per grain, in
+     * partner-id order, one chunk at a time) */
     size_t chunks_lo, chunks_capacity;
     struct ChunkKicks *chunk;
     size_t batch_capacity;
@@ -60,10 +60,6 @@ typedef struct Collider {
     size_t *due_entry;                 /* and where they are in the list */
     double moved;              /* m: bound on how far any grain moved since the regroup */
     double *gap;               /* scratch: squared distance minus squared contact distance */
-    /* a grain may be advanced once the grains up to this many places after it are collided:
-     * 0 with the neighbour list (a pair is found at its lower grain, which is collided first),
-     * every grain with all pairs */
-    size_t span;
     long rebuilds;
     /* what the collisions found so far: touching (grain, partner) pairs summed over steps (each
      * pair is seen from both grains), and the deepest overlap, m */
@@ -77,7 +73,7 @@ void collider_free(Collider *c);
 /* Shortest duration of a soft contact between the lightest grains, s (INFINITY if not soft). */
 double soft_contact_time(const Collider *c, double smallest_mass);
 
-/* Grains are advanced in chunks of this many (sedsim.c). */
+/* The kicks are gathered per chunk of this many grains (see Collider.chunk). */
 enum { KICK_CHUNK = 512 };
 
 /* Builds the neighbour list of grains lo..hi-1 if it is due (cells search; see below). */
@@ -92,10 +88,9 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
  * records each grain's share, from the state at the start of the step: no grain they touch may
  * have been advanced yet. */
 void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
-/* Adds the kicks of grains start..end-1, one chunk (KICK_CHUNK grains from lo, or the last few),
- * to their velocities; from then on no grain may need their state at the start of the step
- * (every grain within the span after them is collided). */
-void collider_apply_kicks(Collider *c, Grains *g, size_t start, size_t end);
+/* Adds the kicks recorded for grains lo..hi-1 (those of collider_begin_step) to their
+ * velocities. */
+void collider_apply_kicks(Collider *c, Grains *g, size_t lo, size_t hi);
 
 /* Adds a step's farthest move (m) of any grain to the bound on how far every grain moved since
  * the regroup. Returns true when the grains are due to be regrouped and the list rebuilt: once

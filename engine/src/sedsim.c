@@ -266,36 +266,24 @@ static void advanced_range(const Run *r, size_t *lo, size_t *hi)
     *hi = r->domain ? r->grains.n_own : r->hi;
 }
 
-/* Collisions and the advance of grains lo..hi-1, interleaved chunk by chunk: a chunk is
- * advanced as soon as its grains have their kicks and no grain still to be collided needs their
- * state (collider span), so that the grains' data is read from memory once per step and the
- * collisions still see the state at the start of the step. */
+/* Collisions and the advance of grains lo..hi-1: every contact of the step found from the state
+ * at its start and its kicks added, then every grain advanced. The collisions read only the
+ * list entries and the few pairs due to be looked at (see Collider.check_at), so the grains'
+ * state is streamed through once, by the advance. */
 static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     Grains *g = &r->grains;
     Collider *c = &r->collider;
-    if (c->model == COLLIDE_NONE) {
+    if (c->model != COLLIDE_NONE) {
         double t0 = wall_now();
-        AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
-        timer_add(T_ADVANCE, t0);
-        return res;
+        collider_begin_step(c, g, lo, hi, x_lo, x_hi);
+        collide_range(c, g, lo, hi);
+        collider_apply_kicks(c, g, lo, hi);
+        timer_add(T_COLLIDE, t0);
     }
     double t0 = wall_now();
-    collider_begin_step(c, g, lo, hi, x_lo, x_hi);
-    timer_add(T_COLLIDE, t0);
-    AdvanceResult res = {-1, 0.0, 0.0};
-    size_t collided = lo;
-    for (size_t start = lo; start < hi; start += KICK_CHUNK) {
-        size_t end = hi - start > KICK_CHUNK ? start + KICK_CHUNK : hi;
-        size_t needed = hi - end > c->span ? end + c->span : hi;
-        double t1 = wall_now();
-        if (needed > collided) collide_range(c, g, collided, needed), collided = needed;
-        collider_apply_kicks(c, g, start, end);
-        double t2 = wall_now();
-        timer_seconds[T_COLLIDE] += t2 - t1;
-        advance_merge(&res, advance_grains(&r->stepper, g, start, end));
-        timer_add(T_ADVANCE, t2);
-    }
+    AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
+    timer_add(T_ADVANCE, t0);
     return res;
 }
 
