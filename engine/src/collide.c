@@ -337,11 +337,13 @@ static void list_checks(Collider *c, const Grains *g, size_t used)
 }
 
 /* The runs of sorted[] that hold the grains of the cells around cell `at` (itself included),
- * begin[r] .. end[r] - 1; returns how many. Along the axis that varies fastest, neighbouring
- * cells are neighbours in memory, so each row of three is one run where the offsets do not
- * wrap round. Cells below index skip_below are left out (-1: none). */
+ * begin[r] .. end[r] - 1; returns how many, and in *grains how many grains they hold (summed
+ * here as the runs are found: summed after, by a vector loop, the reads would wait on the
+ * stores just made). Along the axis that varies fastest, neighbouring cells are neighbours in
+ * memory, so each row of three is one run where the offsets do not wrap round. Cells below
+ * index skip_below are left out (-1: none). */
 static int neighbour_runs(const Collider *c, const long at[3], long skip_below, long begin[27],
-                          long end[27])
+                          long end[27], size_t *grains)
 {
     const bool periodic[3] = {c->periodic_x, true, false};
     const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
@@ -349,6 +351,7 @@ static int neighbour_runs(const Collider *c, const long at[3], long skip_below, 
     const uint32_t *start = c->cell_start;
     long off[3][3];
     int count[3], runs = 0;
+    size_t held = 0;
     for (int k = 0; k < 3; k++) count[k] = axis_offsets(c->ncell[k], at[k], periodic[k], off[k]);
     bool row = true; /* the fast axis' offsets are consecutive */
     for (int k = 1; k < count[fast]; k++) row = row && off[fast][k] == off[fast][k - 1] + 1;
@@ -359,16 +362,21 @@ static int neighbour_runs(const Collider *c, const long at[3], long skip_below, 
                 const long first = base + off[fast][0], last = base + off[fast][count[fast] - 1];
                 if (last < skip_below) continue;
                 begin[runs] = start[first];
-                end[runs++] = start[last + 1];
+                end[runs] = start[last + 1];
+                held += (size_t)(end[runs] - begin[runs]);
+                runs++;
                 continue;
             }
             for (int k = 0; k < count[fast]; k++) {
                 const long cell = base + off[fast][k];
                 if (cell < skip_below) continue;
                 begin[runs] = start[cell];
-                end[runs++] = start[cell + 1];
+                end[runs] = start[cell + 1];
+                held += (size_t)(end[runs] - begin[runs]);
+                runs++;
             }
         }
+    *grains = held;
     return runs;
 }
 
@@ -402,9 +410,7 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
         cell_of_grain(c, g, i, x_lo, at);
         const long cell = cell_index(c, at[0], at[1], at[2]);
         if (cell != last_cell) { /* the grains of one cell share their runs */
-            runs = neighbour_runs(c, at, skip_earlier ? cell : -1, begin, end);
-            most = 0;
-            for (int r = 0; r < runs; r++) most += (size_t)(end[r] - begin[r]);
+            runs = neighbour_runs(c, at, skip_earlier ? cell : -1, begin, end, &most);
             last_cell = cell;
         }
         list_reserve(c, used, most);
