@@ -6,6 +6,12 @@
 
 #include "errors.h"
 
+enum {
+    RUN_COPY = 4,     /* candidates of a run copied without a loop (most runs hold fewer) */
+    GAP_BATCH = 2048, /* neighbour-list entries checked per vector pass */
+    LIST_BATCH = 256  /* grains whose candidates are taken together when the list is built */
+};
+
 /* One grain's share of one contact: grain `grain` (index) gets velocity change dv (m/s) from
  * its contact with the grain whose id is `partner`. */
 typedef struct PairKick {
@@ -38,6 +44,12 @@ void collider_init(Collider *c, const Scene *s, double largest_diameter)
     c->skin = s->collision_skin > 0 ? s->collision_skin : 0.4 * largest_diameter;
     c->reach = largest_diameter + c->skin; /* the cell size */
     c->cells_hold = SIZE_MAX;
+    c->gap = malloc(GAP_BATCH * sizeof *c->gap);
+    c->due_owner = malloc(GAP_BATCH * sizeof *c->due_owner);
+    c->due_partner = malloc(GAP_BATCH * sizeof *c->due_partner);
+    c->due_entry = malloc(GAP_BATCH * sizeof *c->due_entry);
+    if (!c->gap || !c->due_owner || !c->due_partner || !c->due_entry)
+        die(EXIT_INTERNAL, "out of memory for the collisions");
 }
 
 void collider_free(Collider *c)
@@ -56,6 +68,10 @@ void collider_free(Collider *c)
     free(c->due_owner);
     free(c->due_partner);
     free(c->due_entry);
+    free(c->candidate_owner);
+    free(c->candidate);
+    free(c->candidate_distance2);
+    free(c->candidate_kept);
 }
 
 double soft_contact_time(const Collider *c, double smallest_mass)
@@ -189,7 +205,8 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
         free(c->cell_of);
         free(c->sorted);
         c->cell_of = malloc(c->grains_capacity * sizeof *c->cell_of);
-        c->sorted = malloc(c->grains_capacity * sizeof *c->sorted);
+        /* RUN_COPY more: append_run reads that far past a run's end */
+        c->sorted = malloc((c->grains_capacity + RUN_COPY) * sizeof *c->sorted);
     }
     if (!c->cell_start || !c->cell_of || !c->sorted) die(EXIT_INTERNAL, "out of memory for cells");
     memset(c->cell_start, 0, ((size_t)total + 1) * sizeof *c->cell_start);
@@ -230,76 +247,52 @@ static void list_reserve(Collider *c, size_t used, size_t more)
     c->list_capacity = 2 * (used + more) + 1024;
     c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
     c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
-    if (!c->list || !c->list_owner) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    c->check_at = realloc(c->check_at, c->list_capacity * sizeof *c->check_at);
+    if (!c->list || !c->list_owner || !c->check_at)
+        die(EXIT_INTERNAL, "out of memory for the neighbour list");
 }
 
-/* Appends to the list every grain j among sorted[p_begin..p_end) within contact distance plus
- * the skin of grain i, if the pair belongs in i's half of the list (j after i, or j not
- * advanced here). No branches: every candidate is written, and the count moves on for those
- * kept (the tests are hard to predict). The caller reserves the room. Returns the new count. */
-static inline __attribute__((always_inline)) size_t
-list_candidates(Collider *c, const Grains *g, size_t i, long p_begin, long p_end, size_t used,
-                size_t lo, size_t hi)
+
+/* The squared distance (m^2) between grains i and j, through the periodic sides. */
+static inline __attribute__((always_inline)) double
+distance2(const double *restrict X, const double *restrict Y, const double *restrict Z,
+          size_t i, size_t j, double lx, double ly, bool periodic_x)
 {
-    const size_t mask = g->constants_mask, *restrict sorted = c->sorted;
-    uint32_t *restrict owner = c->list_owner, *restrict partner = c->list;
-    const double xi = g->x[i], yi = g->y[i], zi = g->z[i], ri = g->radius[i & mask] + c->skin;
-    const double lx = c->length[0], ly = c->length[1];
-    for (long p = p_begin; p < p_end; p++) {
-        const size_t j = sorted[p];
-        double dx = g->x[j] - xi, dy = nearest_image(g->y[j] - yi, ly), dz = g->z[j] - zi;
-        dx = c->periodic_x ? nearest_image(dx, lx) : dx;
-        const double range = ri + g->radius[j & mask];
-        const bool near = dx * dx + dy * dy + dz * dz < range * range;
-        owner[used] = (uint32_t)i, partner[used] = (uint32_t)j;
-        used += near & ((j > i) | (j < lo) | (j >= hi));
-    }
-    return used;
+    double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
+    dx = periodic_x ? nearest_image(dx, lx) : dx;
+    return dx * dx + dy * dy + dz * dz;
 }
 
-/* The candidates of grain i in sorted[p_begin..p_end): when the cells list the grains in the
- * order they are stored (`in_order`), sorted[p] = p, and the ones i's half of the list never
- * keeps (lo <= j <= i) are not even looked at. */
-static inline __attribute__((always_inline)) size_t
-scan_run(Collider *c, const Grains *g, size_t i, long p_begin, long p_end, size_t used, size_t lo,
-         size_t hi, bool in_order)
-{
-    if (!in_order) return list_candidates(c, g, i, p_begin, p_end, used, lo, hi);
-    const long below = p_end < (long)lo ? p_end : (long)lo, above = (long)i + 1;
-    if (p_begin < below) used = list_candidates(c, g, i, p_begin, below, used, lo, hi);
-    return list_candidates(c, g, i, p_begin > above ? p_begin : above, p_end, used, lo, hi);
-}
-
-enum { GAP_BATCH = 2048 }; /* neighbour-list entries checked per vector pass */
-
-/* gap[p] for the list entries p of [0, n): squared centre distance minus squared contact
- * distance, negative for touching pairs. One pass of vector code over the flat list (compiled
- * twice: for alike grains the contact distance is one number). The arrays come in as restrict
+/* For the pairs p of [0, n) (grain owner[p] with grain partner[p]): with `squared`, their
+ * squared centre distance; else their gap, the squared distance minus the squared contact
+ * distance, negative for touching pairs. One pass of vector code (compiled for each use: for
+ * alike grains the contact distance is one number). The arrays come in as restrict
  * parameters: that is the promise the compiler needs before it gathers from the grains' arrays
- * while storing into gap. */
+ * while storing into out. */
 static inline __attribute__((always_inline)) void
 gaps(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
      const double *restrict X, const double *restrict Y, const double *restrict Z,
-     const double *restrict R, double *restrict gap, double lx, double ly, bool periodic_x,
-     const bool alike)
+     const double *restrict R, double *restrict out, double lx, double ly, bool periodic_x,
+     const bool alike, const bool squared)
 {
     const double reach_alike = 2.0 * R[0];
     for (size_t p = 0; p < n; p++) {
         const uint32_t i = owner[p], j = partner[p];
-        double dx = X[j] - X[i], dy = nearest_image(Y[j] - Y[i], ly), dz = Z[j] - Z[i];
-        dx = periodic_x ? nearest_image(dx, lx) : dx;
-        double reach = alike ? reach_alike : R[i] + R[j];
-        gap[p] = dx * dx + dy * dy + dz * dz - reach * reach;
+        const double reach = alike ? reach_alike : R[i] + R[j];
+        const double d2 = distance2(X, Y, Z, i, j, lx, ly, periodic_x);
+        out[p] = squared ? d2 : d2 - reach * reach;
     }
 }
 
 static void list_gaps(const Collider *c, const Grains *g, const uint32_t *owner,
-                      const uint32_t *partner, size_t n)
+                      const uint32_t *partner, size_t n, double *out, bool squared)
 {
     const double lx = c->length[0], ly = c->length[1];
-    if (g->constants_mask == 0)
-        gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, true);
-    else gaps(n, owner, partner, g->x, g->y, g->z, g->radius, c->gap, lx, ly, c->periodic_x, false);
+    const double *X = g->x, *Y = g->y, *Z = g->z, *R = g->radius;
+    const bool alike = g->constants_mask == 0, px = c->periodic_x;
+    if (squared) gaps(n, owner, partner, X, Y, Z, R, out, lx, ly, px, true, true);
+    else if (alike) gaps(n, owner, partner, X, Y, Z, R, out, lx, ly, px, true, false);
+    else gaps(n, owner, partner, X, Y, Z, R, out, lx, ly, px, false, false);
 }
 
 /* Entry p's next check_at from the gap (squared distance minus squared contact distance) of its
@@ -311,29 +304,58 @@ static inline double next_check(const Collider *c, double gap, double reach)
     return c->moved + 0.5 * apart - 1e-6 * c->skin;
 }
 
-/* The check_at of every entry of the list just built (see Collider.check_at). */
-static void list_checks(Collider *c, const Grains *g, size_t used)
+/* Makes room for `more` candidates after the first `used` (see build_list). */
+static void candidates_reserve(Collider *c, size_t used, size_t more)
 {
-    if (!c->gap) {
-        c->gap = malloc(GAP_BATCH * sizeof *c->gap);
-        c->due_owner = malloc(GAP_BATCH * sizeof *c->due_owner);
-        c->due_partner = malloc(GAP_BATCH * sizeof *c->due_partner);
-        c->due_entry = malloc(GAP_BATCH * sizeof *c->due_entry);
-        if (!c->gap || !c->due_owner || !c->due_partner || !c->due_entry)
-            die(EXIT_INTERNAL, "out of memory for the neighbour list");
-    }
-    double *check_at = realloc(c->check_at, (used ? used : 1) * sizeof *c->check_at);
-    if (!check_at) die(EXIT_INTERNAL, "out of memory for the neighbour list");
-    c->check_at = check_at;
-    const size_t mask = g->constants_mask;
-    for (size_t p0 = 0; p0 < used; p0 += GAP_BATCH) {
-        const size_t p1 = used - p0 > GAP_BATCH ? p0 + GAP_BATCH : used;
-        list_gaps(c, g, c->list_owner + p0, c->list + p0, p1 - p0);
-        for (size_t p = p0; p < p1; p++) {
-            const double reach = g->radius[c->list_owner[p] & mask] + g->radius[c->list[p] & mask];
-            check_at[p] = next_check(c, c->gap[p - p0], reach);
+    if (used + more <= c->candidates_capacity) return;
+    c->candidates_capacity = 2 * (used + more) + 1024;
+    c->candidate_owner = realloc(c->candidate_owner,
+                                 c->candidates_capacity * sizeof *c->candidate_owner);
+    c->candidate = realloc(c->candidate, c->candidates_capacity * sizeof *c->candidate);
+    c->candidate_distance2 = realloc(c->candidate_distance2,
+                                     c->candidates_capacity * sizeof *c->candidate_distance2);
+    c->candidate_kept = realloc(c->candidate_kept,
+                                (c->candidates_capacity + 1) * sizeof *c->candidate_kept);
+    if (!c->candidate_owner || !c->candidate || !c->candidate_distance2 || !c->candidate_kept)
+        die(EXIT_INTERNAL, "out of memory for the neighbour list");
+}
+
+/* Appends grain i and each grain of sorted[p_begin..p_end) as candidates from place q on;
+ * returns the new count. Runs are short (a cell holds a grain or less in a sparse scene), and
+ * a loop over so few is mostly mispredicted exits, so RUN_COPY are written whatever the run's
+ * length and the count moves on by that length; longer runs take the loop. The caller leaves
+ * room for RUN_COPY more than the run (and sorted[] holds RUN_COPY more than the grains). */
+static inline __attribute__((always_inline)) size_t
+append_run(Collider *c, size_t i, long p_begin, long p_end, size_t q, bool in_order)
+{
+    const long length = p_end - p_begin;
+    if (length <= 0) return q;
+    uint32_t *restrict owner = c->candidate_owner + q, *restrict partner = c->candidate + q;
+    const size_t *restrict sorted = c->sorted + p_begin;
+    if (length <= RUN_COPY) {
+        for (int k = 0; k < RUN_COPY; k++) {
+            owner[k] = (uint32_t)i;
+            partner[k] = (uint32_t)(in_order ? (size_t)(p_begin + k) : sorted[k]);
         }
-    }
+    } else
+        for (long k = 0; k < length; k++) {
+            owner[k] = (uint32_t)i;
+            partner[k] = (uint32_t)(in_order ? (size_t)(p_begin + k) : sorted[k]);
+        }
+    return q + (size_t)length;
+}
+
+/* The candidates of grain i in sorted[p_begin..p_end): when the cells list the grains in the
+ * order they are stored (`in_order`), sorted[p] = p, and the ones i's half of the list never
+ * keeps (lo <= j <= i) are not even taken. */
+static inline __attribute__((always_inline)) size_t
+append_candidates(Collider *c, size_t i, long p_begin, long p_end, size_t q, size_t lo,
+                  bool in_order)
+{
+    if (!in_order) return append_run(c, i, p_begin, p_end, q, false);
+    const long below = p_end < (long)lo ? p_end : (long)lo, above = (long)i + 1;
+    q = append_run(c, i, p_begin, below, q, true);
+    return append_run(c, i, p_begin > above ? p_begin : above, p_end, q, true);
 }
 
 /* The runs of sorted[] that hold the grains of the cells around cell `at` (itself included),
@@ -380,10 +402,39 @@ static int neighbour_runs(const Collider *c, const long at[3], long skip_below, 
     return runs;
 }
 
+/* The candidates' fate (see build_list): each candidate q within contact distance plus the skin
+ * of its grain, and in that grain's half of the list (partner after it, or not advanced here),
+ * becomes a list entry, its gap (squared distance less squared contact distance) kept in
+ * check_at for now. candidate_kept[q] is the number of entries before candidate q's. No
+ * branches: every candidate is written, and the count moves on for those kept (the tests are
+ * hard to predict). Returns the new count of entries. */
+static size_t keep_near(Collider *c, const Grains *g, size_t n, size_t used, size_t lo, size_t hi)
+{
+    const size_t mask = g->constants_mask;
+    const uint32_t *restrict owner = c->candidate_owner, *restrict partner = c->candidate;
+    const double *restrict d2 = c->candidate_distance2, *restrict R = g->radius;
+    uint32_t *restrict list_owner = c->list_owner, *restrict list = c->list;
+    double *restrict check_at = c->check_at;
+    size_t *restrict kept = c->candidate_kept;
+    for (size_t q = 0; q < n; q++) {
+        const size_t i = owner[q], j = partner[q];
+        const double reach = R[i & mask] + R[j & mask], range = (R[i & mask] + c->skin) + R[j & mask];
+        const bool near = d2[q] < range * range;
+        kept[q] = used;
+        list_owner[used] = (uint32_t)i, list[used] = (uint32_t)j;
+        check_at[used] = d2[q] - reach * reach;
+        used += near & ((j > i) | (j < lo) | (j >= hi));
+    }
+    kept[n] = used;
+    return used;
+}
+
 /* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
  * distance plus the skin, listed once, at the grain of lower index; a partner outside [lo, hi)
  * (a halo copy, or a grain another rank advances) is listed at the grain inside. Valid until
- * some grain has moved half a skin. */
+ * some grain has moved half a skin. The grains are taken in batches: the batch's candidates
+ * (every grain in the cells around each grain) are listed first, their gaps found by one vector
+ * pass, and those near enough kept, with the next check of each (see Collider.check_at). */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     /* right after collider_sort_grains the cells still hold every grain, in order (unless halo
@@ -404,22 +455,37 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
      * own holds only grains before it, which its half of the list never keeps */
     const bool skip_earlier = in_order && lo == 0;
     size_t most = 0; /* candidates in the runs: the room a grain of the cell may need */
-    for (size_t i = lo; i < hi; i++) {
-        c->list_start[i - lo] = used;
-        long at[3];
-        cell_of_grain(c, g, i, x_lo, at);
-        const long cell = cell_index(c, at[0], at[1], at[2]);
-        if (cell != last_cell) { /* the grains of one cell share their runs */
-            runs = neighbour_runs(c, at, skip_earlier ? cell : -1, begin, end, &most);
-            last_cell = cell;
+    size_t first_candidate[LIST_BATCH];
+    for (size_t b0 = lo; b0 < hi; b0 += LIST_BATCH) {
+        const size_t b1 = hi - b0 > LIST_BATCH ? b0 + LIST_BATCH : hi;
+        size_t q = 0;
+        for (size_t i = b0; i < b1; i++) {
+            first_candidate[i - b0] = q;
+            long at[3];
+            cell_of_grain(c, g, i, x_lo, at);
+            const long cell = cell_index(c, at[0], at[1], at[2]);
+            if (cell != last_cell) { /* the grains of one cell share their runs */
+                runs = neighbour_runs(c, at, skip_earlier ? cell : -1, begin, end, &most);
+                last_cell = cell;
+            }
+            candidates_reserve(c, q, most + 2 * (size_t)runs * RUN_COPY);
+            for (int r = 0; r < runs; r++)
+                q = append_candidates(c, i, begin[r], end[r], q, lo, in_order);
         }
-        list_reserve(c, used, most);
-        for (int r = 0; r < runs; r++)
-            used = scan_run(c, g, i, begin[r], end[r], used, lo, hi, in_order);
+        list_gaps(c, g, c->candidate_owner, c->candidate, q, c->candidate_distance2, true);
+        list_reserve(c, used, q);
+        const size_t batch_first = used;
+        used = keep_near(c, g, q, used, lo, hi);
+        for (size_t i = b0; i < b1; i++) c->list_start[i - lo] = c->candidate_kept[first_candidate[i - b0]];
+        /* the new entries' next checks, from the gaps they hold */
+        const size_t mask = g->constants_mask;
+        for (size_t p = batch_first; p < used; p++) {
+            const double reach = g->radius[c->list_owner[p] & mask] + g->radius[c->list[p] & mask];
+            c->check_at[p] = next_check(c, c->check_at[p], reach);
+        }
     }
     c->list_start[own] = used;
     c->list_lo = lo, c->list_hi = hi;
-    list_checks(c, g, used);
     c->list_valid = true;
     c->rebuilds++;
 }
@@ -476,7 +542,7 @@ static long list_contacts(Collider *c, const Grains *g, size_t first, size_t las
             owner[due] = c->list_owner[p], partner[due] = c->list[p], at[due] = p;
             due += c->check_at[p] <= moved;
         }
-        list_gaps(c, g, owner, partner, due);
+        list_gaps(c, g, owner, partner, due, c->gap, false);
         for (size_t k = 0; k < due; k++) {
             const size_t i = owner[k], j = partner[k];
             const double reach = g->radius[i & mask] + g->radius[j & mask];

@@ -60,6 +60,12 @@ typedef struct Collider {
     size_t *due_entry;                 /* and where they are in the list */
     double moved;              /* m: bound on how far any grain moved since the regroup */
     double *gap;               /* scratch: squared distance minus squared contact distance */
+    /* scratch for the list build: a batch's candidate pairs (candidate_owner[q], candidate[q]),
+     * their squared distances (m^2), and how many entries were kept before each */
+    size_t candidates_capacity;
+    uint32_t *candidate_owner, *candidate;
+    double *candidate_distance2;
+    size_t *candidate_kept;
     long rebuilds;
     /* what the collisions found so far: touching (grain, partner) pairs summed over steps (each
      * pair is seen from both grains), and the deepest overlap, m */
