@@ -60,12 +60,14 @@ int integrator_stages(int integrator)
     return 1;
 }
 
-/* Acceleration from its parts at velocity v. */
+/* Acceleration from its parts at velocity v. Here and in the integrators the products and
+ * sums are fused where the machine can (MUL_ADD): half the operations, each rounded once, the
+ * same in vector and scalar code. */
 HOT_INLINE void total_accel(const Accel *A, const double v[3], double a[3])
 {
-    a[0] = A->rate * (A->ufx - v[0]) + A->ax;
-    a[1] = -A->rate * v[1] + A->ay;
-    a[2] = -A->rate * v[2] + A->az;
+    a[0] = MUL_ADD(A->rate, A->ufx - v[0], A->ax);
+    a[1] = MUL_ADD(-A->rate, v[1], A->ay);
+    a[2] = MUL_ADD(-A->rate, v[2], A->az);
 }
 
 
@@ -160,14 +162,14 @@ step_grain(const Stepper *st, const int integrator, const ForceLaw law, const Gr
     switch (integrator) {
     case INT_EULER:
         total_accel(A0, v, a);
-        for (int k = 0; k < 3; k++) x[k] += v[k] * dt, v[k] += a[k] * dt;
+        for (int k = 0; k < 3; k++) x[k] = MUL_ADD(v[k], dt, x[k]), v[k] = MUL_ADD(a[k], dt, v[k]);
         break;
     case INT_NSV: {
         total_accel(A0, v, a);
         const double half = st->nsv_half_term * (0.5 * dt * dt); /* no select in the loop */
         for (int k = 0; k < 3; k++) {
-            v[k] += a[k] * dt;
-            x[k] += v[k] * dt + a[k] * half;
+            v[k] = MUL_ADD(a[k], dt, v[k]);
+            x[k] += MUL_ADD(a[k], half, v[k] * dt);
         }
         break;
     }
@@ -234,8 +236,8 @@ typedef struct Extremes {
 HOT_INLINE void extremes_add(Extremes *e, const double x[3], const double x0[3], const double v[3])
 {
     double dx = x[0] - x0[0], dy = x[1] - x0[1], dz = x[2] - x0[2];
-    uint64_t s = fastmath_double_to_bits(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    uint64_t d = fastmath_double_to_bits(dx * dx + dy * dy + dz * dz);
+    uint64_t s = fastmath_double_to_bits(MUL_ADD(v[2], v[2], MUL_ADD(v[1], v[1], v[0] * v[0])));
+    uint64_t d = fastmath_double_to_bits(MUL_ADD(dz, dz, MUL_ADD(dy, dy, dx * dx)));
     e->speed2 = s > e->speed2 ? s : e->speed2;
     e->move2 = d > e->move2 ? d : e->move2;
 }
