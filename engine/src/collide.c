@@ -7,9 +7,23 @@
 #include "errors.h"
 
 enum {
-    RUN_COPY = 4,     /* candidates of a run copied without a loop (most runs hold fewer) */
-    GAP_BATCH = 2048, /* neighbour-list entries checked per vector pass */
-    LIST_BATCH = 256  /* grains whose candidates are taken together when the list is built */
+    RUN_COPY = 4,      /* candidates of a run copied without a loop (most runs hold fewer) */
+    GAP_BATCH = 2048,  /* neighbour-list entries checked per vector pass */
+    LIST_BATCH = 256,  /* grains whose candidates are taken together when the list is built */
+    DUE_BUCKETS = 256  /* see Collider.bucket */
+};
+
+/* A neighbour-list entry: grain `owner` and grain `partner`, and the value of the bound on the
+ * moves from which they may touch (see Collider.bucket). */
+typedef struct ListEntry {
+    double check_at; /* m */
+    uint32_t owner, partner;
+} ListEntry;
+
+/* The entries of one bucket. */
+struct DueBucket {
+    ListEntry *entry;
+    size_t count, capacity;
 };
 
 /* One grain's share of one contact: grain `grain` (index) gets velocity change dv (m/s) from
@@ -25,6 +39,14 @@ struct ChunkKicks {
     PairKick *share;
     size_t count, capacity;
 };
+
+/* The bound on any grain's move since the regroup beyond which the grains are regrouped and
+ * the list rebuilt (m): half the skin, so that no pair beyond contact plus the skin at the
+ * build can have closed the gap. */
+static double regroup_bound(const Collider *c)
+{
+    return 0.5 * c->skin;
+}
 
 void collider_init(Collider *c, const Scene *s, double largest_diameter)
 {
@@ -47,8 +69,9 @@ void collider_init(Collider *c, const Scene *s, double largest_diameter)
     c->gap = malloc(GAP_BATCH * sizeof *c->gap);
     c->due_owner = malloc(GAP_BATCH * sizeof *c->due_owner);
     c->due_partner = malloc(GAP_BATCH * sizeof *c->due_partner);
-    c->due_entry = malloc(GAP_BATCH * sizeof *c->due_entry);
-    if (!c->gap || !c->due_owner || !c->due_partner || !c->due_entry)
+    c->bucket = calloc(DUE_BUCKETS, sizeof *c->bucket);
+    c->bucket_width = regroup_bound(c) / DUE_BUCKETS;
+    if (!c->gap || !c->due_owner || !c->due_partner || !c->bucket)
         die(EXIT_INTERNAL, "out of memory for the collisions");
 }
 
@@ -60,18 +83,15 @@ void collider_free(Collider *c)
     for (size_t k = 0; k < c->chunks_capacity; k++) free(c->chunk[k].share);
     free(c->chunk);
     free(c->batch);
-    free(c->list);
-    free(c->list_owner);
     free(c->gap);
-    free(c->list_start);
-    free(c->check_at);
     free(c->due_owner);
     free(c->due_partner);
-    free(c->due_entry);
+    free(c->due);
+    for (size_t b = 0; c->bucket && b < DUE_BUCKETS; b++) free(c->bucket[b].entry);
+    free(c->bucket);
     free(c->candidate_owner);
     free(c->candidate);
     free(c->candidate_distance2);
-    free(c->candidate_kept);
 }
 
 double soft_contact_time(const Collider *c, double smallest_mass)
@@ -132,7 +152,7 @@ static inline int pair_contact(const Collider *c, const Grains *g, size_t a, siz
  * collider_apply_kicks. */
 static void add_share(Collider *c, const Grains *g, const PairContact *p, size_t a)
 {
-    struct ChunkKicks *chunk = &c->chunk[(a - c->chunks_lo) / KICK_CHUNK];
+    struct ChunkKicks *chunk = &c->chunk[(a - c->step_lo) / KICK_CHUNK];
     if (chunk->count == chunk->capacity) {
         chunk->capacity = 2 * chunk->capacity + 16;
         chunk->share = realloc(chunk->share, chunk->capacity * sizeof *chunk->share);
@@ -240,19 +260,6 @@ static int axis_offsets(long n, long at, bool periodic, long out[3])
     return k;
 }
 
-/* Reserves room for `more` list entries after the first `used`. */
-static void list_reserve(Collider *c, size_t used, size_t more)
-{
-    if (used + more <= c->list_capacity) return;
-    c->list_capacity = 2 * (used + more) + 1024;
-    c->list = realloc(c->list, c->list_capacity * sizeof *c->list);
-    c->list_owner = realloc(c->list_owner, c->list_capacity * sizeof *c->list_owner);
-    c->check_at = realloc(c->check_at, c->list_capacity * sizeof *c->check_at);
-    if (!c->list || !c->list_owner || !c->check_at)
-        die(EXIT_INTERNAL, "out of memory for the neighbour list");
-}
-
-
 /* The squared distance (m^2) between grains i and j, through the periodic sides. */
 static inline __attribute__((always_inline)) double
 distance2(const double *restrict X, const double *restrict Y, const double *restrict Z,
@@ -300,7 +307,8 @@ static void list_gaps(const Collider *c, const Grains *g, const uint32_t *owner,
  * rounding; a touching pair is due again at the next step. */
 static inline double next_check(const Collider *c, double gap, double reach)
 {
-    const double apart = sqrt(fmax(gap + reach * reach, 0.0)) - reach;
+    const double distance2 = gap + reach * reach; /* not fmax: a libm call, not an instruction */
+    const double apart = sqrt(distance2 > 0.0 ? distance2 : 0.0) - reach;
     return c->moved + 0.5 * apart - 1e-6 * c->skin;
 }
 
@@ -314,9 +322,7 @@ static void candidates_reserve(Collider *c, size_t used, size_t more)
     c->candidate = realloc(c->candidate, c->candidates_capacity * sizeof *c->candidate);
     c->candidate_distance2 = realloc(c->candidate_distance2,
                                      c->candidates_capacity * sizeof *c->candidate_distance2);
-    c->candidate_kept = realloc(c->candidate_kept,
-                                (c->candidates_capacity + 1) * sizeof *c->candidate_kept);
-    if (!c->candidate_owner || !c->candidate || !c->candidate_distance2 || !c->candidate_kept)
+    if (!c->candidate_owner || !c->candidate || !c->candidate_distance2)
         die(EXIT_INTERNAL, "out of memory for the neighbour list");
 }
 
@@ -404,29 +410,41 @@ static int neighbour_runs(const Collider *c, const long at[3], long skip_below, 
 
 /* The candidates' fate (see build_list): each candidate q within contact distance plus the skin
  * of its grain, and in that grain's half of the list (partner after it, or not advanced here),
- * becomes a list entry, its gap (squared distance less squared contact distance) kept in
- * check_at for now. candidate_kept[q] is the number of entries before candidate q's. No
- * branches: every candidate is written, and the count moves on for those kept (the tests are
- * hard to predict). Returns the new count of entries. */
-static size_t keep_near(Collider *c, const Grains *g, size_t n, size_t used, size_t lo, size_t hi)
+ * is kept, moved to the front of the candidate arrays with its gap (squared distance less
+ * squared contact distance). No branches: every candidate is written, and the count moves on
+ * for those kept (the tests are hard to predict). Returns how many are kept. */
+static size_t keep_near(Collider *c, const Grains *g, size_t n, size_t lo, size_t hi)
 {
     const size_t mask = g->constants_mask;
-    const uint32_t *restrict owner = c->candidate_owner, *restrict partner = c->candidate;
-    const double *restrict d2 = c->candidate_distance2, *restrict R = g->radius;
-    uint32_t *restrict list_owner = c->list_owner, *restrict list = c->list;
-    double *restrict check_at = c->check_at;
-    size_t *restrict kept = c->candidate_kept;
+    uint32_t *restrict owner = c->candidate_owner, *restrict partner = c->candidate;
+    double *restrict d2 = c->candidate_distance2;
+    const double *restrict R = g->radius;
+    size_t kept = 0;
     for (size_t q = 0; q < n; q++) {
         const size_t i = owner[q], j = partner[q];
         const double reach = R[i & mask] + R[j & mask], range = (R[i & mask] + c->skin) + R[j & mask];
         const bool near = d2[q] < range * range;
-        kept[q] = used;
-        list_owner[used] = (uint32_t)i, list[used] = (uint32_t)j;
-        check_at[used] = d2[q] - reach * reach;
-        used += near & ((j > i) | (j < lo) | (j >= hi));
+        const double gap = d2[q] - reach * reach;
+        owner[kept] = (uint32_t)i, partner[kept] = (uint32_t)j, d2[kept] = gap;
+        kept += near & ((j > i) | (j < lo) | (j >= hi));
     }
-    kept[n] = used;
-    return used;
+    return kept;
+}
+
+/* Files an entry under the bucket of its check_at (see Collider.bucket), or under none if it is
+ * due only beyond the regroup bound. */
+static void bucket_add(Collider *c, ListEntry e)
+{
+    if (!(e.check_at <= regroup_bound(c))) return;
+    size_t b = e.check_at > 0.0 ? (size_t)(e.check_at / c->bucket_width) : 0;
+    if (b >= DUE_BUCKETS) b = DUE_BUCKETS - 1;
+    struct DueBucket *k = &c->bucket[b];
+    if (k->count == k->capacity) {
+        k->capacity = 2 * k->capacity + 64;
+        k->entry = realloc(k->entry, k->capacity * sizeof *k->entry);
+        if (!k->entry) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    }
+    k->entry[k->count++] = e;
 }
 
 /* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
@@ -442,25 +460,17 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
     const bool in_order = c->cells_hold == g->n && c->origin_x == x_lo;
     if (!in_order) build_cells(c, g, x_lo, x_hi);
     c->cells_hold = SIZE_MAX;
-    size_t own = hi - lo, used = 0;
-    if (own + 1 > c->list_rows) {
-        free(c->list_start);
-        c->list_rows = own + 1;
-        c->list_start = malloc(c->list_rows * sizeof *c->list_start);
-        if (!c->list_start) die(EXIT_INTERNAL, "out of memory for the neighbour list");
-    }
+    for (size_t b = 0; b < DUE_BUCKETS; b++) c->bucket[b].count = 0;
     long last_cell = -1, begin[27], end[27];
     int runs = 0;
     /* grains stored in cell order, all advanced here from index 0 on: a cell below the grain's
      * own holds only grains before it, which its half of the list never keeps */
     const bool skip_earlier = in_order && lo == 0;
     size_t most = 0; /* candidates in the runs: the room a grain of the cell may need */
-    size_t first_candidate[LIST_BATCH];
     for (size_t b0 = lo; b0 < hi; b0 += LIST_BATCH) {
         const size_t b1 = hi - b0 > LIST_BATCH ? b0 + LIST_BATCH : hi;
         size_t q = 0;
         for (size_t i = b0; i < b1; i++) {
-            first_candidate[i - b0] = q;
             long at[3];
             cell_of_grain(c, g, i, x_lo, at);
             const long cell = cell_index(c, at[0], at[1], at[2]);
@@ -473,18 +483,15 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
                 q = append_candidates(c, i, begin[r], end[r], q, lo, in_order);
         }
         list_gaps(c, g, c->candidate_owner, c->candidate, q, c->candidate_distance2, true);
-        list_reserve(c, used, q);
-        const size_t batch_first = used;
-        used = keep_near(c, g, q, used, lo, hi);
-        for (size_t i = b0; i < b1; i++) c->list_start[i - lo] = c->candidate_kept[first_candidate[i - b0]];
-        /* the new entries' next checks, from the gaps they hold */
+        const size_t kept = keep_near(c, g, q, lo, hi);
+        /* the entries' next checks, from their gaps, and their buckets */
         const size_t mask = g->constants_mask;
-        for (size_t p = batch_first; p < used; p++) {
-            const double reach = g->radius[c->list_owner[p] & mask] + g->radius[c->list[p] & mask];
-            c->check_at[p] = next_check(c, c->check_at[p], reach);
+        for (size_t k = 0; k < kept; k++) {
+            const uint32_t i = c->candidate_owner[k], j = c->candidate[k];
+            const double reach = g->radius[i & mask] + g->radius[j & mask];
+            bucket_add(c, (ListEntry){next_check(c, c->candidate_distance2[k], reach), i, j});
         }
     }
-    c->list_start[own] = used;
     c->list_lo = lo, c->list_hi = hi;
     c->list_valid = true;
     c->rebuilds++;
@@ -500,7 +507,7 @@ void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, dou
                          double x_hi)
 {
     collider_prepare(c, g, lo, hi, x_lo, x_hi);
-    c->chunks_lo = lo;
+    c->step_lo = lo, c->step_hi = hi;
     const size_t chunks = (hi - lo + KICK_CHUNK - 1) / KICK_CHUNK;
     if (chunks > c->chunks_capacity) {
         c->chunk = realloc(c->chunk, chunks * sizeof *c->chunk);
@@ -524,29 +531,42 @@ static int contact_shares(Collider *c, const Grains *g, size_t a, size_t b, bool
     return both ? 2 : 1;
 }
 
-/* The shares of the touching pairs among list entries first..last-1. The entries due (see
- * Collider.check_at) are picked out without a branch, their gaps found with the vector pass,
- * and the rare touching pairs' kicks worked out one by one. */
-static long list_contacts(Collider *c, const Grains *g, size_t first, size_t last,
-                          double *max_overlap)
+/* The shares of the touching pairs of this step. The entries due (see Collider.bucket) are
+ * taken out of the buckets up to `moved`'s, their gaps found with the vector pass GAP_BATCH at a
+ * time, and each given its next check and filed again; the rare touching pairs' kicks are
+ * worked out one by one. The due entries, and so the result, are those a pass over the whole
+ * list would find: an entry's bucket is never above `moved`'s when it is due. */
+static long list_contacts(Collider *c, const Grains *g, double *max_overlap)
 {
+    const double moved = c->moved;
+    size_t last = moved > 0.0 ? (size_t)(moved / c->bucket_width) : 0, due = 0;
+    if (last >= DUE_BUCKETS) last = DUE_BUCKETS - 1;
+    for (size_t b = 0; b <= last; b++) {
+        struct DueBucket *k = &c->bucket[b];
+        if (due + k->count > c->due_capacity) {
+            c->due_capacity = 2 * (due + k->count) + 1024;
+            c->due = realloc(c->due, c->due_capacity * sizeof *c->due);
+            if (!c->due) die(EXIT_INTERNAL, "out of memory for collisions");
+        }
+        size_t kept = 0;
+        for (size_t q = 0; q < k->count; q++) {
+            const ListEntry e = k->entry[q];
+            if (e.check_at > moved) k->entry[kept++] = e;
+            else c->due[due++] = e;
+        }
+        k->count = kept;
+    }
     long contacts = 0;
     const size_t lo = c->list_lo, hi = c->list_hi, mask = g->constants_mask;
-    const double moved = c->moved;
     uint32_t *restrict owner = c->due_owner, *restrict partner = c->due_partner;
-    size_t *restrict at = c->due_entry;
-    for (size_t p0 = first; p0 < last; p0 += GAP_BATCH) {
-        const size_t p1 = last - p0 > GAP_BATCH ? p0 + GAP_BATCH : last;
-        size_t due = 0;
-        for (size_t p = p0; p < p1; p++) {
-            owner[due] = c->list_owner[p], partner[due] = c->list[p], at[due] = p;
-            due += c->check_at[p] <= moved;
-        }
-        list_gaps(c, g, owner, partner, due, c->gap, false);
-        for (size_t k = 0; k < due; k++) {
+    for (size_t d0 = 0; d0 < due; d0 += GAP_BATCH) {
+        const size_t n = due - d0 > GAP_BATCH ? GAP_BATCH : due - d0;
+        for (size_t k = 0; k < n; k++) owner[k] = c->due[d0 + k].owner, partner[k] = c->due[d0 + k].partner;
+        list_gaps(c, g, owner, partner, n, c->gap, false);
+        for (size_t k = 0; k < n; k++) {
             const size_t i = owner[k], j = partner[k];
             const double reach = g->radius[i & mask] + g->radius[j & mask];
-            c->check_at[at[k]] = next_check(c, c->gap[k], reach);
+            bucket_add(c, (ListEntry){next_check(c, c->gap[k], reach), (uint32_t)i, (uint32_t)j});
             if (c->gap[k] < 0.0)
                 contacts += contact_shares(c, g, i, j, j >= lo && j < hi, max_overlap);
         }
@@ -554,19 +574,15 @@ static long list_contacts(Collider *c, const Grains *g, size_t first, size_t las
     return contacts;
 }
 
-void collide_range(Collider *c, const Grains *g, size_t from, size_t to)
+void collide_step(Collider *c, const Grains *g)
 {
     long contacts = 0;
     double max_overlap = 0.0;
     if (c->search != SEARCH_CELLS) { /* all pairs: the lesson's loop, every grain on its own */
-        for (size_t i = from; i < to; i++)
+        for (size_t i = c->step_lo; i < c->step_hi; i++)
             for (size_t j = 0; j < g->n; j++)
                 if (j != i) contacts += contact_shares(c, g, i, j, false, &max_overlap);
-    } else {
-        const size_t lo = c->list_lo;
-        contacts = list_contacts(c, g, c->list_start[from - lo], c->list_start[to - lo],
-                                 &max_overlap);
-    }
+    } else contacts = list_contacts(c, g, &max_overlap);
     c->contacts_total += contacts;
     if (max_overlap > c->max_overlap_seen) c->max_overlap_seen = max_overlap;
 }
@@ -582,7 +598,7 @@ static void sort_by_partner(PairKick *k, size_t n)
     }
 }
 
-/* The kicks of one chunk: grains start..end-1, the chunk-th KICK_CHUNK from chunks_lo. */
+/* The kicks of one chunk: grains start..end-1, the chunk-th KICK_CHUNK from step_lo. */
 static void apply_chunk_kicks(Collider *c, Grains *g, size_t chunk, size_t start, size_t end)
 {
     const size_t n = end - start;
@@ -619,7 +635,9 @@ static void apply_chunk_kicks(Collider *c, Grains *g, size_t chunk, size_t start
 
 void collider_apply_kicks(Collider *c, Grains *g, size_t lo, size_t hi)
 {
-    if (lo != c->chunks_lo) die(EXIT_INTERNAL, "kicks applied from grain %zu, found from %zu", lo, c->chunks_lo);
+    if (lo != c->step_lo || hi != c->step_hi)
+        die(EXIT_INTERNAL, "kicks applied to grains %zu..%zu, found for %zu..%zu", lo, hi,
+            c->step_lo, c->step_hi);
     for (size_t start = lo, chunk = 0; start < hi; start += KICK_CHUNK, chunk++)
         apply_chunk_kicks(c, g, chunk, start, hi - start > KICK_CHUNK ? start + KICK_CHUNK : hi);
 }
@@ -627,7 +645,7 @@ void collider_apply_kicks(Collider *c, Grains *g, size_t lo, size_t hi)
 bool collider_moved(Collider *c, double farthest_move)
 {
     c->moved += farthest_move;
-    return c->moved > 0.5 * c->skin;
+    return c->moved > regroup_bound(c);
 }
 
 void collider_sort_grains(Collider *c, Grains *g, double x_lo, double x_hi)

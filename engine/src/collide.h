@@ -35,37 +35,40 @@ typedef struct Collider {
     long *cell_of;
     size_t *sorted;
     size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
-    /* this step's kicks: each grain's share of each contact, kept with the chunk of KICK_CHUNK
-     * grains (from chunks_lo on) it falls in (collider_apply_kicks sums them per grain, in
-     * partner-id order, one chunk at a time) */
-    size_t chunks_lo, chunks_capacity;
+    /* this step's grains, step_lo..step_hi-1 (collider_begin_step), and their kicks: each
+     * grain's share of each contact, kept with the chunk of KICK_CHUNK grains (from step_lo
+     * on) it falls in (collider_apply_kicks sums them per grain, in partner-id order, one chunk
+     * at a time) */
+    size_t step_lo, step_hi, chunks_capacity;
     struct ChunkKicks *chunk;
     size_t batch_capacity;
     struct PairKick *batch;    /* scratch: the shares of the grains being advanced, by grain */
-    /* the neighbour list of grains list_lo..list_hi-1, each pair listed once: entry p pairs
-     * grain list_owner[p] with grain list[p], where list[p] > list_owner[p] or list[p] lies
-     * outside list_lo..list_hi-1; grain i's entries are list_start[i - lo] ..
-     * list_start[i - lo + 1] - 1 */
+    /* the neighbour list of grains list_lo..list_hi-1: each pair within contact distance plus
+     * the skin at the build, listed once, as (owner, partner) with partner > owner or partner
+     * outside list_lo..list_hi-1, and with the value of `moved` from which the pair may touch
+     * (check_at). Two grains d - (r_a + r_b) apart beyond contact when last looked at, with
+     * `moved` then at m, cannot touch before `moved` reaches m + (d - r_a - r_b) / 2 (each moved
+     * at most the growth of the bound since), so a step looks only at the entries that are
+     * due, and sets their next check_at: far pairs are looked at every few tens of steps,
+     * touching ones every step. The entries are held by when they are due: bucket b holds those
+     * whose check_at lies in [b, b + 1) bucket widths (DUE_BUCKETS of them up to the bound on
+     * the moves at which the grains are regrouped), so that a step reads only the buckets up to
+     * `moved`'s, not the whole list; an entry due only beyond that bound is in none, since the
+     * list is rebuilt first. */
     bool list_valid;
-    size_t list_lo, list_hi, list_rows, list_capacity;
-    size_t *list_start;
-    uint32_t *list, *list_owner; /* 32 bits: sedsim holds at most 2e7 grains */
-    /* check_at[p]: the value of `moved` from which entry p's pair may touch. Two grains
-     * d - (r_a + r_b) apart beyond contact when last looked at, with `moved` then at m, cannot
-     * touch before `moved` reaches m + (d - r_a - r_b) / 2 (each moved at most the growth of
-     * the bound since), so a step looks only at the entries that are due and sets their next
-     * check_at. Far pairs are looked at every few tens of steps, touching ones every step. */
-    double *check_at;
-    uint32_t *due_owner, *due_partner; /* scratch: the entries due, GAP_BATCH at a time, */
-    size_t *due_entry;                 /* and where they are in the list */
+    size_t list_lo, list_hi;
+    struct DueBucket *bucket;
+    double bucket_width;               /* m */
+    struct ListEntry *due;             /* scratch: this step's due entries */
+    size_t due_capacity;
+    uint32_t *due_owner, *due_partner; /* scratch: their grains, GAP_BATCH at a time */
     double moved;              /* m: bound on how far any grain moved since the regroup */
     double *gap;               /* scratch: squared distance minus squared contact distance */
     /* scratch for the list build: a batch's candidate pairs (candidate_owner[q], candidate[q]),
-     * their squared distances (m^2), and how many entries were kept before each */
+     * and their squared distances (m^2) */
     size_t candidates_capacity;
     uint32_t *candidate_owner, *candidate;
     double *candidate_distance2;
-    size_t *candidate_kept;
     long rebuilds;
     /* what the collisions found so far: touching (grain, partner) pairs summed over steps (each
      * pair is seen from both grains), and the deepest overlap, m */
@@ -90,10 +93,9 @@ void collider_prepare(Collider *c, const Grains *g, size_t lo, size_t hi, double
  * when it is marked invalid or the range changes. */
 void collider_begin_step(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo,
                          double x_hi);
-/* Finds the contacts of grains from..to-1 (within lo..hi, called in increasing order) and
- * records each grain's share, from the state at the start of the step: no grain they touch may
- * have been advanced yet. */
-void collide_range(Collider *c, const Grains *g, size_t from, size_t to);
+/* Finds the contacts of this step among the grains of collider_begin_step and records each
+ * grain's share, from the state at the start of the step: no grain may have been advanced. */
+void collide_step(Collider *c, const Grains *g);
 /* Adds the kicks recorded for grains lo..hi-1 (those of collider_begin_step) to their
  * velocities. */
 void collider_apply_kicks(Collider *c, Grains *g, size_t lo, size_t hi);

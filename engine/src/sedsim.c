@@ -277,7 +277,7 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
     if (c->model != COLLIDE_NONE) {
         double t0 = wall_now();
         collider_begin_step(c, g, lo, hi, x_lo, x_hi);
-        collide_range(c, g, lo, hi);
+        collide_step(c, g);
         collider_apply_kicks(c, g, lo, hi);
         timer_add(T_COLLIDE, t0);
     }
