@@ -92,17 +92,25 @@ HOT_INLINE REAL_NAME(FluidSample) REAL_NAME(fluid_sample)(const Physics *ph, con
     return u;
 }
 
+/* The drag relaxation rate (1/s) of a grain in slot c with velocity (vx, vy, vz) in the flow u,
+ * and the other acceleration parts (the rate left at 0): the two halves of forces_from_sample,
+ * which the loop over grains takes in two passes. */
+HOT_INLINE REAL REAL_NAME(drag_from_sample)(const Physics *ph, const ForceLaw law, const Grains *g,
+                                            size_t c, REAL_NAME(FluidSample) u, REAL vx, REAL vy,
+                                            REAL vz)
+{
+    if (law.drag == DRAG_NONE) return REAL_OF(0.0);
+    REAL ux = u.centre - vx;
+    return REAL_NAME(drag_rate)(law.drag, ph->drag_coefficient, REAL_OF(g->stokes_rate[c]),
+                                REAL_OF(g->quad_rate[c]), REAL_OF(g->re_per_speed[c]),
+                                ux * ux + vy * vy + vz * vz);
+}
+
 HOT_INLINE REAL_NAME(Accel)
-REAL_NAME(forces_from_sample)(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+REAL_NAME(others_from_sample)(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
                               REAL_NAME(FluidSample) u, REAL vx, REAL vy, REAL vz)
 {
     REAL_NAME(Accel) a = {REAL_OF(0.0), u.centre, REAL_OF(0.0), REAL_OF(0.0), REAL_OF(g->body_az[c])};
-    if (law.drag != DRAG_NONE) {
-        REAL ux = u.centre - vx;
-        a.rate = REAL_NAME(drag_rate)(law.drag, ph->drag_coefficient, REAL_OF(g->stokes_rate[c]),
-                                      REAL_OF(g->quad_rate[c]), REAL_OF(g->re_per_speed[c]),
-                                      ux * ux + vy * vy + vz * vz);
-    }
     if (law.lift) {
         REAL du_top = u.top - vx, du_bot = u.bottom - vx;
         a.az += REAL_OF(g->lift_factor[c]) * (du_top * du_top - du_bot * du_bot);
@@ -121,6 +129,15 @@ REAL_NAME(forces_from_sample)(const Physics *ph, const ForceLaw law, const Grain
     return a;
 }
 
+HOT_INLINE REAL_NAME(Accel)
+REAL_NAME(forces_from_sample)(const Physics *ph, const ForceLaw law, const Grains *g, size_t c,
+                              REAL_NAME(FluidSample) u, REAL vx, REAL vy, REAL vz)
+{
+    REAL_NAME(Accel) a = REAL_NAME(others_from_sample)(ph, law, g, c, u, vx, vy, vz);
+    a.rate = REAL_NAME(drag_from_sample)(ph, law, g, c, u, vx, vy, vz);
+    return a;
+}
+
 /* The whole evaluator: acceleration parts of a grain at height z with velocity (vx, vy, vz). */
 HOT_INLINE REAL_NAME(Accel) REAL_NAME(forces_at)(const Physics *ph, const ForceLaw law,
                                                  const Grains *g, size_t c, REAL z, REAL vx,
@@ -133,8 +150,10 @@ HOT_INLINE REAL_NAME(Accel) REAL_NAME(forces_at)(const Physics *ph, const ForceL
 /* The flow and the forces of the n grains lo..lo+n-1 (force constants in slot lo + j, or in 0
  * for alike grains) at heights z[j] with velocities (vx, vy, vz)[j], into the arrays of their
  * acceleration parts; the flow at their centres, tops and bottoms goes through u_centre, u_top
- * and u_bottom. The flow of all grains first, then the forces: two loops, which make better
- * vector code than one large one. */
+ * and u_bottom. The flow of all grains first, then the drag, then the other forces: three
+ * loops, which make better vector code than one large one (the drag's logarithm takes its table
+ * index in 32 bits, which makes the compiler take 16 grains at a time, and a loop that does
+ * more with them runs out of registers). */
 HOT_INLINE void REAL_NAME(forces_of_grains)(
     const Physics *ph, const ForceLaw law, const Grains *g, size_t lo, size_t n, const bool alike,
     const REAL *restrict z, const REAL *restrict vx, const REAL *restrict vy,
@@ -148,9 +167,13 @@ HOT_INLINE void REAL_NAME(forces_of_grains)(
     }
     for (size_t j = 0; j < n; j++) {
         const REAL_NAME(FluidSample) u = {u_centre[j], u_top[j], u_bottom[j]};
-        REAL_NAME(Accel) A = REAL_NAME(forces_from_sample)(ph, law, g, alike ? 0 : lo + j, u,
+        rate[j] = REAL_NAME(drag_from_sample)(ph, law, g, alike ? 0 : lo + j, u, vx[j], vy[j], vz[j]);
+    }
+    for (size_t j = 0; j < n; j++) {
+        const REAL_NAME(FluidSample) u = {u_centre[j], u_top[j], u_bottom[j]};
+        REAL_NAME(Accel) A = REAL_NAME(others_from_sample)(ph, law, g, alike ? 0 : lo + j, u,
                                                            vx[j], vy[j], vz[j]);
-        rate[j] = A.rate, ufx[j] = A.ufx, ax[j] = A.ax, ay[j] = A.ay, az[j] = A.az;
+        ufx[j] = A.ufx, ax[j] = A.ax, ay[j] = A.ay, az[j] = A.az;
     }
 }
 
