@@ -313,6 +313,13 @@ HOT_INLINE void block_forces(const Stepper *st, const ForceLaw law, const Grains
     }
 }
 
+/* The smaller of a and b, as one vector instruction (fmin is a libm call unless the compiler
+ * may ignore NaN; a NaN state is caught by the checks). */
+HOT_INLINE double fmin_fast(double a, double b)
+{
+    return a < b ? a : b;
+}
+
 HOT_INLINE Accel block_accel(const BlockAccel *a, size_t j)
 {
     return (Accel){a->rate[j], a->ufx[j], a->ax[j], a->ay[j], a->az[j]};
@@ -358,6 +365,8 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
      * vector code of rk4's later stages when the loop also stores into the grains' arrays, so
      * it writes into the block, copied back after */
     const bool in_place = integrator != INT_RK4;
+    /* read once: the compiler cannot tell that the stores below leave the radii alone */
+    const double radius_alike = g->radius[0];
     Extremes e = {0, 0};
 #pragma GCC ivdep
     for (size_t j = 0; j < n; j++) {
@@ -379,9 +388,14 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
             b->x[j] = x[0], b->y[j] = x[1], b->z[j] = x[2];
             b->vx[j] = v[0], b->vy[j] = v[1], b->vz[j] = v[2];
         }
-        const double r = g->radius[c];
-        b->flagged[j] = (x[2] < r + floor_zone) | (x[2] + r > top) | (x[0] < left) |
-                        (x[0] >= lx) | (x[1] < 0.0) | (x[1] >= ly) |
+        /* the nearest of the floor, the lid and the sides of the box, as one minimum (one
+         * comparison, not six: a grain exactly at a limit is flagged too, and left alone by
+         * the corrections) */
+        const double r = alike ? radius_alike : g->radius[c];
+        double room = fmin_fast(x[2] - (r + floor_zone), top - (x[2] + r));
+        room = fmin_fast(room, fmin_fast(x[0] - left, lx - x[0]));
+        room = fmin_fast(room, fmin_fast(x[1], ly - x[1]));
+        b->flagged[j] = (room <= 0.0) |
                         (rough & bed_rough_near(x[0], x[1], x[2], r, bed_d, sx, sy, per_x, per_y));
     }
     if (!in_place) {
