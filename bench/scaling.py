@@ -697,8 +697,9 @@ def write_md(
             "; each point is run once."
             if quick
             else f"; each point is run {repeats_for(100_000, quick)} times "
-            f"({repeats_for(1_000_000, quick)} at N = 1e6) and the fastest run is shown: other"
-            " work on the machine only ever slows a run down."
+            f"({repeats_for(1_000_000, quick)} at N = 1e6), in rounds over every size and"
+            " configuration, and the fastest run is shown: other work on the machine only ever"
+            " slows a run down, and its slow spells fall on every size alike."
         )
         + " Every N covers the same simulated time, so the grains have settled as far and the "
         "neighbour list is rebuilt as often at every N.",
@@ -893,27 +894,35 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory(prefix="sedlab-scaling-") as tmpname:
         tmp = Path(tmpname)
+        configs = [
+            (mode, ranks, "hard-sphere")
+            for mode in ("replicated", "domain", SINGLE_MODE)
+            for ranks in (1, 2)
+        ] + [("replicated", 1, "none")]
         for n in sizes:
-            steps = steps_for(n, quick)
-            reps = repeats_for(n, quick)
-            configs = [
-                (mode, ranks, "hard-sphere")
-                for mode in ("replicated", "domain", SINGLE_MODE)
-                for ranks in (1, 2)
-            ] + [("replicated", 1, "none")]
-            data = tmp / f"grains-{n}.data"
             if lmp is not None:
-                write_lammps_data(data, lattice_positions(n, box(n), SEED), box(n))
-            runs: dict[tuple, list[Result]] = {}
-            for _ in range(reps):  # rounds over every configuration of this N
+                write_lammps_data(
+                    tmp / f"grains-{n}.data", lattice_positions(n, box(n), SEED), box(n)
+                )
+        # rounds over every size and configuration: the machine has slow spells of a minute or
+        # more, and spread over the whole run they cannot hold back every run of one size
+        runs: dict[tuple, list[Result]] = {}
+        for k in range(max(repeats_for(n, quick) for n in sizes)):
+            for n in sizes:
+                if k >= repeats_for(n, quick):
+                    continue
+                steps = steps_for(n, quick)
                 for mode, ranks, collisions in configs:
                     r = run_sedsim(schema, n, steps, ranks, mode, collisions, "cells", tmp, 1)
-                    runs.setdefault(("sedsim", mode, ranks, collisions), []).append(r)
+                    runs.setdefault((n, "sedsim", mode, ranks, collisions), []).append(r)
                 if lmp is not None:
+                    data = tmp / f"grains-{n}.data"
                     for ranks in (1, 2):
                         r = run_lammps(lmp, data, n, steps, ranks, lammps_log, 1, "viscous")
-                        runs.setdefault(("lammps", ranks), []).append(r)
-            for key in runs:
+                        runs.setdefault((n, "lammps", ranks), []).append(r)
+        for n in sizes:
+            steps = steps_for(n, quick)
+            for key in [key for key in runs if key[0] == n]:
                 note(fastest(runs[key]))
             if lmp is None:
                 for ranks in (1, 2):
@@ -921,6 +930,7 @@ def main() -> int:
                     r.status = "not available: no LAMMPS binary (lmp) on PATH"
                     note(r)
                 continue
+            data = tmp / f"grains-{n}.data"
             # Atom-style variables cost LAMMPS far more per grain: fewer steps for these.
             lin_steps = max(10, steps // 8)
             for ranks in (1, 2):

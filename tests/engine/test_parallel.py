@@ -146,3 +146,25 @@ def test_too_many_ranks_for_the_box_is_refused(tmp_path):
     p = mpirun(tmp_path / "run", 3, *SCENE, "domain.size=[0.002,0.01,0.01]", "particles.count=5")
     assert p.returncode == 2 and "parallel.mode" in p.stderr
     assert not (tmp_path / "run").exists()
+
+
+def shared_memory_eager_limit(tmp_path: Path, *mpirun_args: str) -> str:
+    """The shared-memory eager limit the ranks ran with, as Open MPI reports its parameters."""
+    cmd = ["mpirun", "--oversubscribe", "-np", "2", *mpirun_args, str(SEDSIM), "16"]
+    cmd += ["output.progress=0", "-o", str(tmp_path / "run")]
+    env = {**os.environ, **MPI_ENV, "OMPI_MCA_mpi_show_mca_params": "all"}
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+    assert p.returncode == 0, p.stderr
+    found = [
+        line for line in (p.stdout + p.stderr).splitlines() if "btl_vader_eager_limit=" in line
+    ]
+    assert found, p.stderr[-2000:]
+    return found[0].split("btl_vader_eager_limit=")[1].split()[0]
+
+
+def test_the_halo_messages_go_eagerly_unless_the_user_says_otherwise(tmp_path):
+    # a halo refresh is a few tens of KiB per neighbour: the engine raises Open MPI's 4 KiB
+    # default before MPI_Init, and a value given to mpirun still wins
+    assert shared_memory_eager_limit(tmp_path / "default") == "32768"
+    given = ("--mca", "btl_vader_eager_limit", "8192")
+    assert shared_memory_eager_limit(tmp_path / "given", *given) == "8192"
