@@ -11,10 +11,12 @@
  *              stable at any dt, since each step multiplies the velocity error by exp(-rate dt).
  *
  * The loop around them works on blocks of grains that fit the first-level cache, in passes
- * without branches, which the compiler makes into vector code: the flow at every grain, the
- * forces at the start of the step (the first stage of every integrator), for verlet and
+ * without branches, which the compiler makes into vector code: the flow at every grain, then
+ * the drag and the other forces at the start of the step (the first stage of every
+ * integrator; forces_of_grains in forces_real.h), for verlet and
  * exponential the point of their second evaluation and the flow and forces there, then the
- * integrator with the checks (fastest grain, farthest move); then the rare bed, lid and
+ * integrator with the checks (fastest grain, farthest move) and the flag of the grains near the
+ * floor, the lid, a side of the box or a rough-bed grain; then the rare bed, lid and
  * periodic-wrap corrections of the grains flagged. The same integrator step serves one grain
  * (step_grain) and the block. The usual sediment force law is compiled with
  * its switches as constants (SEDIMENT_KERNEL); every other scene runs the same code reading
