@@ -87,6 +87,9 @@ void collider_free(Collider *c)
     free(c->due_owner);
     free(c->due_partner);
     free(c->due);
+    free(c->halo_start);
+    free(c->halo_sorted);
+    free(c->halo_cell);
     for (size_t b = 0; c->bucket && b < DUE_BUCKETS; b++) free(c->bucket[b].entry);
     free(c->bucket);
     free(c->candidate_owner);
@@ -332,12 +335,13 @@ static void candidates_reserve(Collider *c, size_t used, size_t more)
  * length and the count moves on by that length; longer runs take the loop. The caller leaves
  * room for RUN_COPY more than the run (and sorted[] holds RUN_COPY more than the grains). */
 static inline __attribute__((always_inline)) size_t
-append_run(Collider *c, size_t i, long p_begin, long p_end, size_t q, bool in_order)
+append_run(Collider *c, const size_t *order, size_t i, long p_begin, long p_end, size_t q,
+           bool in_order)
 {
     const long length = p_end - p_begin;
     if (length <= 0) return q;
     uint32_t *restrict owner = c->candidate_owner + q, *restrict partner = c->candidate + q;
-    const size_t *restrict sorted = c->sorted + p_begin;
+    const size_t *restrict sorted = order + p_begin;
     if (length <= RUN_COPY) {
         for (int k = 0; k < RUN_COPY; k++) {
             owner[k] = (uint32_t)i;
@@ -358,25 +362,25 @@ static inline __attribute__((always_inline)) size_t
 append_candidates(Collider *c, size_t i, long p_begin, long p_end, size_t q, size_t lo,
                   bool in_order)
 {
-    if (!in_order) return append_run(c, i, p_begin, p_end, q, false);
+    if (!in_order) return append_run(c, c->sorted, i, p_begin, p_end, q, false);
     const long below = p_end < (long)lo ? p_end : (long)lo, above = (long)i + 1;
-    q = append_run(c, i, p_begin, below, q, true);
-    return append_run(c, i, p_begin > above ? p_begin : above, p_end, q, true);
+    q = append_run(c, c->sorted, i, p_begin, below, q, true);
+    return append_run(c, c->sorted, i, p_begin > above ? p_begin : above, p_end, q, true);
 }
 
-/* The runs of sorted[] that hold the grains of the cells around cell `at` (itself included),
+/* The runs of sorted[] (given by `start`, the first of each cell's grains in it: cell_start, or
+ * halo_start for halo_sorted[]) that hold the grains of the cells around cell `at` (itself included),
  * begin[r] .. end[r] - 1; returns how many, and in *grains how many grains they hold (summed
  * here as the runs are found: summed after, by a vector loop, the reads would wait on the
  * stores just made). Along the axis that varies fastest, neighbouring cells are neighbours in
  * memory, so each row of three is one run where the offsets do not wrap round. Cells below
  * index skip_below are left out (-1: none). */
-static int neighbour_runs(const Collider *c, const long at[3], long skip_below, long begin[27],
-                          long end[27], size_t *grains)
+static int neighbour_runs(const Collider *c, const uint32_t *start, const long at[3],
+                          long skip_below, long begin[27], long end[27], size_t *grains)
 {
     const bool periodic[3] = {c->periodic_x, true, false};
     const int fast = c->stride[0] == 1 ? 0 : c->stride[1] == 1 ? 1 : 2;
     const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
-    const uint32_t *start = c->cell_start;
     long off[3][3];
     int count[3], runs = 0;
     size_t held = 0;
@@ -406,6 +410,39 @@ static int neighbour_runs(const Collider *c, const long at[3], long skip_below, 
         }
     *grains = held;
     return runs;
+}
+
+/* The halo copies first..n-1 by cell, in the cells of the own grains (which the sort left in
+ * order): halo_sorted[] lists them cell after cell, halo_start[k] where cell k's begin. */
+static void build_halo_cells(Collider *c, const Grains *g, size_t first)
+{
+    const long total = c->ncell[0] * c->ncell[1] * c->ncell[2];
+    const size_t halo = g->n - first;
+    if ((size_t)total + 1 > c->halo_cells_capacity) {
+        free(c->halo_start);
+        c->halo_cells_capacity = (size_t)total + 1;
+        c->halo_start = malloc(c->halo_cells_capacity * sizeof *c->halo_start);
+    }
+    if (halo + RUN_COPY > c->halo_capacity) {
+        free(c->halo_sorted);
+        free(c->halo_cell);
+        c->halo_capacity = 2 * halo + RUN_COPY;
+        c->halo_sorted = malloc(c->halo_capacity * sizeof *c->halo_sorted);
+        c->halo_cell = malloc(c->halo_capacity * sizeof *c->halo_cell);
+    }
+    if (!c->halo_start || !c->halo_sorted || !c->halo_cell)
+        die(EXIT_INTERNAL, "out of memory for the halo's cells");
+    memset(c->halo_start, 0, ((size_t)total + 1) * sizeof *c->halo_start);
+    for (size_t k = 0; k < halo; k++) {
+        long at[3];
+        cell_of_grain(c, g, first + k, c->origin_x, at);
+        c->halo_cell[k] = cell_index(c, at[0], at[1], at[2]);
+        c->halo_start[c->halo_cell[k] + 1]++;
+    }
+    for (long k = 0; k < total; k++) c->halo_start[k + 1] += c->halo_start[k];
+    for (size_t k = 0; k < halo; k++) c->halo_sorted[c->halo_start[c->halo_cell[k]]++] = first + k;
+    for (long k = total; k > 0; k--) c->halo_start[k] = c->halo_start[k - 1];
+    c->halo_start[0] = 0;
 }
 
 /* The candidates' fate (see build_list): each candidate q within contact distance plus the skin
@@ -455,18 +492,22 @@ static void bucket_add(Collider *c, ListEntry e)
  * pass, and those near enough kept, with the next check of each (see Collider.check_at). */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
-    /* right after collider_sort_grains the cells still hold every grain, in order (unless halo
-     * copies were added since) */
+    /* right after collider_sort_grains the cells still hold every grain, in order; in domain
+     * mode on several ranks the halo copies came after the sort, and the cells still hold the
+     * own grains in order (`own_in_order`): the halo copies get cells of their own */
     const bool in_order = c->cells_hold == g->n && c->origin_x == x_lo;
-    if (!in_order) build_cells(c, g, x_lo, x_hi);
+    const bool own_in_order = !in_order && lo == 0 && c->cells_hold == hi && hi < g->n &&
+                              c->origin_x == x_lo;
+    if (own_in_order) build_halo_cells(c, g, hi);
+    else if (!in_order) build_cells(c, g, x_lo, x_hi);
     c->cells_hold = SIZE_MAX;
     for (size_t b = 0; b < DUE_BUCKETS; b++) c->bucket[b].count = 0;
-    long last_cell = -1, begin[27], end[27];
-    int runs = 0;
+    long last_cell = -1, begin[27], end[27], halo_begin[27], halo_end[27];
+    int runs = 0, halo_runs = 0;
     /* grains stored in cell order, all advanced here from index 0 on: a cell below the grain's
      * own holds only grains before it, which its half of the list never keeps */
-    const bool skip_earlier = in_order && lo == 0;
-    size_t most = 0; /* candidates in the runs: the room a grain of the cell may need */
+    const bool ordered = in_order || own_in_order, skip_earlier = ordered && lo == 0;
+    size_t most = 0, halo_most = 0; /* candidates in the runs: the room a grain may need */
     for (size_t b0 = lo; b0 < hi; b0 += LIST_BATCH) {
         const size_t b1 = hi - b0 > LIST_BATCH ? b0 + LIST_BATCH : hi;
         size_t q = 0;
@@ -475,12 +516,18 @@ static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, doubl
             cell_of_grain(c, g, i, x_lo, at);
             const long cell = cell_index(c, at[0], at[1], at[2]);
             if (cell != last_cell) { /* the grains of one cell share their runs */
-                runs = neighbour_runs(c, at, skip_earlier ? cell : -1, begin, end, &most);
+                runs = neighbour_runs(c, c->cell_start, at, skip_earlier ? cell : -1, begin, end,
+                                      &most);
+                if (own_in_order)
+                    halo_runs = neighbour_runs(c, c->halo_start, at, -1, halo_begin, halo_end,
+                                               &halo_most);
                 last_cell = cell;
             }
-            candidates_reserve(c, q, most + 2 * (size_t)runs * RUN_COPY);
+            candidates_reserve(c, q, most + halo_most + 2 * (size_t)(runs + halo_runs) * RUN_COPY);
             for (int r = 0; r < runs; r++)
-                q = append_candidates(c, i, begin[r], end[r], q, lo, in_order);
+                q = append_candidates(c, i, begin[r], end[r], q, lo, ordered);
+            for (int r = 0; r < halo_runs; r++) /* every halo copy is after the own grains */
+                q = append_run(c, c->halo_sorted, i, halo_begin[r], halo_end[r], q, false);
         }
         list_gaps(c, g, c->candidate_owner, c->candidate, q, c->candidate_distance2, true);
         const size_t kept = keep_near(c, g, q, lo, hi);

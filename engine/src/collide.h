@@ -35,6 +35,12 @@ typedef struct Collider {
     long *cell_of;
     size_t *sorted;
     size_t cells_hold;         /* the cells list these first grains as they are stored, or SIZE_MAX */
+    /* the halo copies' own cells (domain mode on several ranks, see build_list): halo_sorted[]
+     * lists them by cell, halo_start[k] where cell k's begin; halo_cell: scratch */
+    uint32_t *halo_start;
+    size_t *halo_sorted;
+    long *halo_cell;
+    size_t halo_cells_capacity, halo_capacity;
     /* this step's grains, step_lo..step_hi-1 (collider_begin_step), and their kicks: each
      * grain's share of each contact, kept with the chunk of KICK_CHUNK grains (from step_lo
      * on) it falls in (collider_apply_kicks sums them per grain, in partner-id order, one chunk
