@@ -186,6 +186,27 @@ static inline long cell_index(const Collider *c, long ax, long ay, long az)
     return ax * c->stride[0] + ay * c->stride[1] + az * c->stride[2];
 }
 
+/* A counting sort of grains first..last-1 into the cells of the grid (set up by build_cells):
+ * cell k's grains are order[start[k]] .. order[start[k + 1] - 1], in the order they are stored.
+ * cell_of: scratch for last - first cell numbers. */
+static void sort_into_cells(const Collider *c, const Grains *g, size_t first, size_t last,
+                            uint32_t *start, long *cell_of, size_t *order)
+{
+    const long total = c->ncell[0] * c->ncell[1] * c->ncell[2];
+    memset(start, 0, ((size_t)total + 1) * sizeof *start);
+    for (size_t k = 0; k < last - first; k++) {
+        long at[3];
+        cell_of_grain(c, g, first + k, c->origin_x, at);
+        cell_of[k] = cell_index(c, at[0], at[1], at[2]);
+        start[cell_of[k] + 1]++;
+    }
+    for (long k = 0; k < total; k++) start[k + 1] += start[k];
+    /* each cell's start is its fill pointer while the grains go in, and moves back after */
+    for (size_t k = 0; k < last - first; k++) order[start[cell_of[k]]++] = first + k;
+    for (long k = total; k > 0; k--) start[k] = start[k - 1];
+    start[0] = 0;
+}
+
 static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
 {
     double span[3] = {x_hi - x_lo, c->length[1], c->length[2]};
@@ -232,19 +253,7 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
         c->sorted = malloc((c->grains_capacity + RUN_COPY) * sizeof *c->sorted);
     }
     if (!c->cell_start || !c->cell_of || !c->sorted) die(EXIT_INTERNAL, "out of memory for cells");
-    memset(c->cell_start, 0, ((size_t)total + 1) * sizeof *c->cell_start);
-    for (size_t i = 0; i < g->n; i++) {
-        long at[3];
-        cell_of_grain(c, g, i, x_lo, at);
-        long cell = cell_index(c, at[0], at[1], at[2]);
-        c->cell_of[i] = cell;
-        c->cell_start[cell + 1]++;
-    }
-    for (long k = 0; k < total; k++) c->cell_start[k + 1] += c->cell_start[k];
-    /* counting sort; cell_of is reused as each cell's fill pointer afterwards */
-    for (size_t i = 0; i < g->n; i++) c->sorted[c->cell_start[c->cell_of[i]]++] = i;
-    for (long k = total; k > 0; k--) c->cell_start[k] = c->cell_start[k - 1];
-    c->cell_start[0] = 0;
+    sort_into_cells(c, g, 0, g->n, c->cell_start, c->cell_of, c->sorted);
 }
 
 /* The neighbour cell offsets along one axis, each cell visited once even in short periodic
@@ -432,17 +441,7 @@ static void build_halo_cells(Collider *c, const Grains *g, size_t first)
     }
     if (!c->halo_start || !c->halo_sorted || !c->halo_cell)
         die(EXIT_INTERNAL, "out of memory for the halo's cells");
-    memset(c->halo_start, 0, ((size_t)total + 1) * sizeof *c->halo_start);
-    for (size_t k = 0; k < halo; k++) {
-        long at[3];
-        cell_of_grain(c, g, first + k, c->origin_x, at);
-        c->halo_cell[k] = cell_index(c, at[0], at[1], at[2]);
-        c->halo_start[c->halo_cell[k] + 1]++;
-    }
-    for (long k = 0; k < total; k++) c->halo_start[k + 1] += c->halo_start[k];
-    for (size_t k = 0; k < halo; k++) c->halo_sorted[c->halo_start[c->halo_cell[k]]++] = first + k;
-    for (long k = total; k > 0; k--) c->halo_start[k] = c->halo_start[k - 1];
-    c->halo_start[0] = 0;
+    sort_into_cells(c, g, first, g->n, c->halo_start, c->halo_cell, c->halo_sorted);
 }
 
 /* The candidates' fate (see build_list): each candidate q within contact distance plus the skin
