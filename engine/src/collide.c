@@ -319,8 +319,8 @@ static void list_gaps(const Collider *c, const Grains *g, const uint32_t *owner,
  * rounding; a touching pair is due again at the next step. */
 static inline double next_check(const Collider *c, double gap, double reach)
 {
-    const double distance2 = gap + reach * reach; /* not fmax: a libm call, not an instruction */
-    const double apart = sqrt(distance2 > 0.0 ? distance2 : 0.0) - reach;
+    const double d2 = gap + reach * reach; /* compared, not fmax: GCC calls libm for that */
+    const double apart = sqrt(d2 > 0.0 ? d2 : 0.0) - reach;
     return c->moved + 0.5 * apart - 1e-6 * c->skin;
 }
 
@@ -488,7 +488,7 @@ static void bucket_add(Collider *c, ListEntry e)
  * (a halo copy, or a grain another rank advances) is listed at the grain inside. Valid until
  * some grain has moved half a skin. The grains are taken in batches: the batch's candidates
  * (every grain in the cells around each grain) are listed first, their gaps found by one vector
- * pass, and those near enough kept, with the next check of each (see Collider.check_at). */
+ * pass, and those near enough kept, with the next check of each (see Collider.bucket). */
 static void build_list(Collider *c, const Grains *g, size_t lo, size_t hi, double x_lo, double x_hi)
 {
     /* right after collider_sort_grains the cells still hold every grain, in order; in domain

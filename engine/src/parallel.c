@@ -30,10 +30,10 @@ void par_init(int *argc, char ***argv)
 {
     /* Open MPI's shared-memory transport sends messages above 4 KiB with a rendezvous, and a
      * halo refresh is a few tens of KiB per neighbour and step: with the eager limit at 32 KiB
-     * and larger fragments, the 2-rank bench scene at 1e5 grains spent 0.3 to 0.8 ns per
-     * particle-step in transfer instead of 1.0 to 1.2. Set as defaults only (a value the user
-     * gives, in the environment or with mpirun --mca, wins), and under both names the
-     * component has had (vader in Open MPI 4, sm from 5 on). */
+     * and larger fragments, the 2-rank bench scene at 1e5 grains spent 0.3 to 1.0 ns per
+     * particle-step in transfer instead of 0.6 to 1.2 (two sets of 3 interleaved runs). Set as
+     * defaults only (a value the user gives, in the environment or with mpirun --mca, wins),
+     * and under both names the component has had (vader in Open MPI 4, sm from 5 on). */
     setenv("OMPI_MCA_btl_vader_eager_limit", "32768", 0);
     setenv("OMPI_MCA_btl_vader_max_send_size", "65536", 0);
     setenv("OMPI_MCA_btl_sm_eager_limit", "32768", 0);

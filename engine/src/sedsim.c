@@ -268,7 +268,7 @@ static void advanced_range(const Run *r, size_t *lo, size_t *hi)
 
 /* Collisions and the advance of grains lo..hi-1: every contact of the step found from the state
  * at its start and its kicks added, then every grain advanced. The collisions read only the
- * list entries and the few pairs due to be looked at (see Collider.check_at), so the grains'
+ * list entries and the few pairs due to be looked at (see Collider.bucket), so the grains'
  * state is streamed through once, by the advance. */
 static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_lo, double x_hi)
 {
