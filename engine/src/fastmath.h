@@ -1,14 +1,16 @@
 /* fastmath.h: ln x, e^y and x^p for the force loop, written so that the compiler can turn a
- * loop over grains into vector code (no branches, no calls, one small table).
+ * loop over grains into vector code (no branches, no calls, small tables).
  *
  * Schiller-Naumann drag needs Re^0.687 and the log law ln(z/z0) (three times with lift) for
  * every grain at every stage: with libm's pow and log they were a third of a step, and libm
  * calls keep a loop scalar. Here
- *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the centre of one of 128 intervals,
- *         so |r| < 1/256 and ln(1 + r) is a degree-7 polynomial (truncation below 1e-20);
- *         ln x = e ln 2 + ln c + ln(1 + r).                        error ~2e-15 absolute
- *   e^y:  y = n ln 2 + r with |r| <= ln 2 / 2; e^r from its Taylor series to r^13 (truncation
- *         5e-18), times 2^n built in the exponent bits.              error ~3e-16 relative
+ *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the nearest of the 513 centres
+ *         1, 1 + 1/512, ..., 2, so |r| <= 1/1024 and ln(1 + r) is a degree-4 polynomial
+ *         (truncation below 2e-16); ln x = e ln 2 + ln c + ln(1 + r).
+ *                                              error ~2e-15 absolute (+ 3e-17 |ln x|)
+ *   e^y:  y = (64 n + j) ln 2 / 64 + r with |r| <= ln 2 / 128; e^r from its Taylor series to
+ *         r^5 (truncation 4e-17), times 2^(j/64) from a table, times 2^n built in the
+ *         exponent bits.                                             error ~3e-16 relative
  *   x^p = e^(p ln x).                                                error ~2e-15 relative
  * Vector and scalar code run the same operations (fused multiply-adds are spelled out, never
  * left to the compiler), so a grain's result does not depend on where it sits in an array.
@@ -55,26 +57,29 @@
 FASTMATH_BIT_CASTS(double, uint64_t)
 FASTMATH_BIT_CASTS(float, uint32_t)
 
-#define FASTMATH_LN2_HI 0x1.62e42fefa3800p-1 /* ln 2 split so that e * LN2_HI is exact */
-#define FASTMATH_LN2_LO 0x1.ef35793c76730p-45
+#define FASTMATH_LN2 0x1.62e42fefa39efp-1     /* ln 2, rounded */
+/* ln 2 split so that i * LN2_HI is exact for |i| < 2^17 (fast_exp's i, even without fused
+ * multiply-add) */
+#define FASTMATH_LN2_HI 0x1.62e42fefa0000p-1
+#define FASTMATH_LN2_LO 0x1.cf79abc9e3b3ap-40
 
 HOT_INLINE double fast_log(double x)
 {
     uint64_t bits = fastmath_double_to_bits(x);
     double e = (double)((int64_t)(bits >> 52) - 1023);
-    int k = (int)((bits >> (52 - FASTMATH_LOG_BITS)) & (FASTMATH_LOG_INTERVALS - 1));
-    double m = fastmath_bits_to_double((bits & 0xfffffffffffffull) | 0x3ff0000000000000ull);
+    uint64_t mantissa = bits & 0xfffffffffffffull;
+    /* the centre nearest to m: the mantissa rounded to FASTMATH_LOG_BITS bits (k = N is c = 2) */
+    int k = (int)((mantissa + (1ull << (51 - FASTMATH_LOG_BITS))) >> (52 - FASTMATH_LOG_BITS));
+    double m = fastmath_bits_to_double(mantissa | 0x3ff0000000000000ull);
     double r = MUL_ADD(m, fastmath_inv_centre[k], -1.0), r2 = r * r;
-    /* ln(1 + r) = r + r^2 q(r), q by Estrin's scheme (a short chain of dependent operations, so
-     * that one grain alone does not wait on a long Horner chain) */
-    double a0 = MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0), a1 = MUL_ADD(r, 1.0 / 5.0, -1.0 / 4.0);
-    double a2 = MUL_ADD(r, 1.0 / 7.0, -1.0 / 6.0);
-    double q = MUL_ADD(r2, MUL_ADD(r2, a2, a1), a0);
+    /* ln(1 + r) = r + r^2 (-1/2 + r/3 - r^2/4), by Estrin's scheme (a short chain of dependent
+     * operations, so that one grain alone does not wait on a long Horner chain) */
+    double q = MUL_ADD(r2, -1.0 / 4.0, MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0));
     double log1p_r = MUL_ADD(r2, q, r);
-    return MUL_ADD(e, FASTMATH_LN2_HI, fastmath_log_centre[k] + MUL_ADD(e, FASTMATH_LN2_LO, log1p_r));
+    return MUL_ADD(e, FASTMATH_LN2, fastmath_log_centre[k] + log1p_r);
 }
 
-/* 1/k! for k = 0..15 (e^y's series, and the exponential integrator's phi series from k = 2) */
+/* 1/k! for k = 0..15 (the exponential integrator's phi series, integrate.c) */
 static const double fastmath_inverse_factorial[16] __attribute__((unused)) = {
     1.0, 1.0, 1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0,
     1.0 / 40320.0, 1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
@@ -96,15 +101,21 @@ HOT_INLINE double poly13(const double c[14], double t)
 HOT_INLINE double fast_exp(double y)
 {
     y = y < -708.0 ? -708.0 : y > 709.0 ? 709.0 : y;
-    /* n = nearest integer to y / ln 2, read from the low bits of a shifted sum */
+    /* y = (64 n + j) ln 2 / 64 + r: i = 64 n + j, the nearest integer to y 64 / ln 2, read from
+     * the low bits of a shifted sum */
     const double shift = 0x1.8p52;
-    double t = MUL_ADD(y, 1.4426950408889634, shift);
-    uint64_t n_bits = fastmath_double_to_bits(t);
-    double n = t - shift;
-    double r = MUL_ADD(n, -FASTMATH_LN2_LO, MUL_ADD(n, -FASTMATH_LN2_HI, y));
-    double p = poly13(fastmath_inverse_factorial, r);
-    double scale = fastmath_bits_to_double((n_bits + 1023u) << 52); /* 2^n */
-    return p * scale;
+    double t = MUL_ADD(y, FASTMATH_EXP_STEPS / 0.6931471805599453, shift);
+    uint64_t i_bits = fastmath_double_to_bits(t);
+    double i = t - shift;
+    double r = MUL_ADD(i, -FASTMATH_LN2_LO / FASTMATH_EXP_STEPS,
+                       MUL_ADD(i, -FASTMATH_LN2_HI / FASTMATH_EXP_STEPS, y));
+    /* e^r = 1 + r + r^2/2 + ... + r^5/120, |r| <= ln 2 / 128 (truncation below 4e-17) */
+    double r2 = r * r;
+    double p = MUL_ADD(r2, MUL_ADD(r2, MUL_ADD(r, 1.0 / 120.0, 1.0 / 24.0), MUL_ADD(r, 1.0 / 6.0, 0.5)),
+                       1.0 + r);
+    /* 2^(j/64) 2^n: n added to the exponent of the table's 2^(j/64) */
+    uint64_t step = fastmath_double_to_bits(fastmath_exp2_step[i_bits & (FASTMATH_EXP_STEPS - 1)]);
+    return p * fastmath_bits_to_double(step + ((i_bits >> FASTMATH_EXP_BITS) << 52));
 }
 
 /* a where `when` holds, else b. Both are computed and one is picked bit by bit: written as
@@ -118,7 +129,7 @@ HOT_INLINE double blend(int when, double a, double b)
 }
 
 /* The same in single precision (forces.precision=single), with the terms a single needs:
- *   ln x: 32 intervals of [1, 2), |r| < 1/64, ln(1 + r) to r^4 (truncation 2e-10)
+ *   ln x: the nearest of the 33 centres 1 + k/32, |r| <= 1/64, ln(1 + r) to r^4 (truncation 2e-10)
  *   e^y:  |r| <= ln 2 / 2, Taylor series to r^7 (truncation 6e-9 relative)
  * They run twice as many grains per vector operation as the double ones. */
 
@@ -126,8 +137,9 @@ HOT_INLINE float fast_log_single(float x)
 {
     uint32_t bits = fastmath_float_to_bits(x);
     float e = (float)((int32_t)(bits >> 23) - 127);
-    int k = (int)((bits >> (23 - FASTMATH_LOG_SINGLE_BITS)) & (FASTMATH_LOG_SINGLE_INTERVALS - 1));
-    float m = fastmath_bits_to_float((bits & 0x7fffffu) | 0x3f800000u);
+    uint32_t mantissa = bits & 0x7fffffu;
+    int k = (int)((mantissa + (1u << (22 - FASTMATH_LOG_SINGLE_BITS))) >> (23 - FASTMATH_LOG_SINGLE_BITS));
+    float m = fastmath_bits_to_float(mantissa | 0x3f800000u);
     float r = MUL_ADD_SINGLE(m, fastmath_inv_centre_single[k], -1.0f), r2 = r * r;
     float q = MUL_ADD_SINGLE(r2, -0.25f, MUL_ADD_SINGLE(r, 1.0f / 3.0f, -0.5f));
     float log1p_r = MUL_ADD_SINGLE(r2, q, r);

@@ -15,7 +15,8 @@ typedef struct Fluid {
     double speed;       /* U, m/s (uniform, linear, power) */
     double ustar_kappa; /* u_star / kappa, m/s (log) */
     double z0;          /* roughness length k_s/30, m (log) */
-    double log_z0;      /* ln z0 */
+    double log_z0;      /* ln z0, as fast_log gives it */
+    float log_z0_single; /* the same by fast_log_single */
     double depth;       /* H, m */
     double exponent;    /* p (power) */
     int rows;           /* table: samples of u(z), z increasing */

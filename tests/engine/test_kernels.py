@@ -16,9 +16,9 @@ def test_fast_power_log_and_exp_match_libm():
     assert "max relative error" in p.stdout
 
 
-def test_log_table_is_what_its_generator_writes():
+def test_fastmath_tables_are_what_their_generator_writes():
     """engine/src/fastmath_table.h is generated; a hand edit or a changed generator shows here."""
-    script = ROOT / "engine" / "tools" / "log_table.py"
+    script = ROOT / "engine" / "tools" / "fastmath_table.py"
     p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     assert p.stdout == (ROOT / "engine" / "src" / "fastmath_table.h").read_text()
