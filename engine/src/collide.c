@@ -40,9 +40,9 @@ struct ChunkKicks {
     size_t count, capacity;
 };
 
-/* The bound on any grain's move since the regroup beyond which the grains are regrouped and
- * the list rebuilt (m): half the skin, so that no pair beyond contact plus the skin at the
- * build can have closed the gap. */
+/* The bound on any grain's move since the regroup (less the drift each step shares, see
+ * collider_moved) beyond which the grains are regrouped and the list rebuilt (m): half the
+ * skin, so that no pair beyond contact plus the skin at the build can have closed the gap. */
 static double regroup_bound(const Collider *c)
 {
     return 0.5 * c->skin;

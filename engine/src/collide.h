@@ -54,7 +54,8 @@ typedef struct Collider {
      * outside list_lo..list_hi-1, and with the value of `moved` from which the pair may touch
      * (check_at). Two grains d - (r_a + r_b) apart beyond contact when last looked at, with
      * `moved` then at m, cannot touch before `moved` reaches m + (d - r_a - r_b) / 2 (each moved
-     * at most the growth of the bound since), so a step looks only at the entries that are
+     * at most the growth of the bound since, less the drift that all grains share, which leaves
+     * their distance as it is), so a step looks only at the entries that are
      * due, and sets their next check_at: far pairs are looked at every few tens of steps,
      * touching ones every step. The entries are held by when they are due: bucket b holds those
      * whose check_at lies in [b, b + 1) bucket widths (DUE_BUCKETS of them up to the bound on
@@ -107,8 +108,11 @@ void collide_step(Collider *c, const Grains *g);
 void collider_apply_kicks(Collider *c, Grains *g, size_t lo, size_t hi);
 
 /* Adds a step's farthest move (m) of any grain to the bound on how far every grain moved since
- * the regroup. Returns true when the grains are due to be regrouped and the list rebuilt: once
- * some grain may have moved half the skin. */
+ * the regroup. The move may be taken less a drift that is the same for every grain in that
+ * step (AdvanceResult.max_step): two grains then come closer by at most twice the bound, as
+ * before, while a flow that carries all grains along rebuilds the list only as its grains
+ * move apart from the drift. Returns true when the grains are due to be regrouped and the list
+ * rebuilt: once two grains may have come a skin closer. */
 bool collider_moved(Collider *c, double farthest_move);
 
 /* Stores the own grains in cell order, so that neighbours sit together in memory, and marks

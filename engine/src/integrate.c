@@ -47,6 +47,7 @@ void stepper_init(Stepper *st, const Scene *s)
     st->bed_grain_diameter = bed_grain_size(s);
     st->bed_spacing_x = s->domain_size[0] / fmax(1.0, nearbyint(s->domain_size[0] / st->bed_grain_diameter));
     st->bed_spacing_y = s->domain_size[1] / fmax(1.0, nearbyint(s->domain_size[1] / st->bed_grain_diameter));
+    st->drift_x = 0.0;
     st->counters = (ForceCounters){0, 0, 0};
 }
 
@@ -230,14 +231,34 @@ typedef struct Block {
 
 /* The fastest grain and the farthest move, as bit patterns: squares of non-negative doubles
  * order like their bits, and NaN's pattern lies above infinity's, so one integer maximum finds
- * the fastest grain and any non-finite state at once. */
+ * the fastest grain and any non-finite state at once. The extremes of the streamwise velocity
+ * as order keys (see velocity_key): integer extremes make vector code, where those of doubles
+ * would not (the compiler keeps the order in which NaNs would be met). */
 typedef struct Extremes {
     uint64_t speed2, move2; /* m^2/s^2 and m^2 */
+    uint64_t vx_hi, vx_lo;  /* keys of m/s */
 } Extremes;
 
-HOT_INLINE void extremes_add(Extremes *e, const double x[3], const double x0[3], const double v[3])
+/* A double's bits made into an unsigned integer that orders like the double: the sign bit set
+ * for positive numbers, every bit flipped for negative ones. velocity_of_key undoes it. */
+HOT_INLINE uint64_t velocity_key(double v)
 {
-    double dx = x[0] - x0[0], dy = x[1] - x0[1], dz = x[2] - x0[2];
+    const uint64_t bits = fastmath_double_to_bits(v);
+    return bits ^ (((uint64_t)0 - (bits >> 63)) | 0x8000000000000000ull);
+}
+
+static double velocity_of_key(uint64_t key)
+{
+    return fastmath_bits_to_double(key >> 63 ? key ^ 0x8000000000000000ull : ~key);
+}
+
+HOT_INLINE void extremes_add(Extremes *e, const double x[3], const double x0[3], const double v[3],
+                             double drift_x)
+{
+    double dx = (x[0] - x0[0]) - drift_x, dy = x[1] - x0[1], dz = x[2] - x0[2];
+    const uint64_t vx = velocity_key(v[0]);
+    e->vx_hi = vx > e->vx_hi ? vx : e->vx_hi;
+    e->vx_lo = vx < e->vx_lo ? vx : e->vx_lo;
     uint64_t s = fastmath_double_to_bits(MUL_ADD(v[2], v[2], MUL_ADD(v[1], v[1], v[0] * v[0])));
     uint64_t d = fastmath_double_to_bits(MUL_ADD(dz, dz, MUL_ADD(dy, dy, dx * dx)));
     e->speed2 = s > e->speed2 ? s : e->speed2;
@@ -263,7 +284,7 @@ static void correct_block(const Stepper *st, Grains *g, size_t lo, size_t hi, co
             bed_rough_contact(x, v, radius, st->bed_grain_diameter, st->bed_spacing_x,
                               st->bed_spacing_y, st->bed_restitution);
         top_wall_contact(x, v, radius, st->top, st->bed_restitution);
-        extremes_add(e, x, x0, v);
+        extremes_add(e, x, x0, v, st->drift_x);
         if (st->wrap_x) wrap_periodic(&x[0], &g->image_x[i], st->length_x);
         wrap_periodic(&x[1], &g->image_y[i], st->length_y);
         g->x[i] = x[0], g->y[i] = x[1], g->z[i] = x[2];
@@ -277,7 +298,8 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
                                   Extremes e)
 {
     AdvanceResult res = {-1, sqrt(fastmath_bits_to_double(e.speed2)),
-                         sqrt(fastmath_bits_to_double(e.move2))};
+                         sqrt(fastmath_bits_to_double(e.move2)), velocity_of_key(e.vx_hi),
+                         velocity_of_key(e.vx_lo)};
     const double max_speed2 = st->max_speed * st->max_speed;
     if (e.speed2 > fastmath_double_to_bits(max_speed2) ||
         e.move2 >= fastmath_double_to_bits(INFINITY))
@@ -369,7 +391,8 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const bool in_place = integrator != INT_RK4;
     /* read once: the compiler cannot tell that the stores below leave the radii alone */
     const double radius_alike = g->radius[0];
-    Extremes e = {0, 0};
+    Extremes e = {0, 0, velocity_key(-INFINITY), velocity_key(INFINITY)};
+    const double drift_x = st->drift_x;
 #pragma GCC ivdep
     for (size_t j = 0; j < n; j++) {
         const size_t c = alike ? 0 : lo + j;
@@ -382,7 +405,7 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
             const Accel A1 = block_accel(&b->second, j);
             second_stage_step(st, integrator, &A0, &A1, x, v);
         } else step_grain(st, integrator, law, g, c, &A0, x, v);
-        extremes_add(&e, x, x0, v);
+        extremes_add(&e, x, x0, v, drift_x);
         if (in_place) {
             X[lo + j] = x[0], Y[lo + j] = x[1], Z[lo + j] = x[2];
             VX[lo + j] = v[0], VY[lo + j] = v[1], VZ[lo + j] = v[2];
@@ -457,11 +480,13 @@ void advance_merge(AdvanceResult *into, AdvanceResult part)
     if (into->first_bad < 0) into->first_bad = part.first_bad;
     if (part.max_speed > into->max_speed) into->max_speed = part.max_speed;
     if (part.max_step > into->max_step) into->max_step = part.max_step;
+    if (part.vx_max > into->vx_max) into->vx_max = part.vx_max;
+    if (part.vx_min < into->vx_min) into->vx_min = part.vx_min;
 }
 
 AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
-    AdvanceResult res = {-1, 0.0, 0.0};
+    AdvanceResult res = {-1, 0.0, 0.0, -INFINITY, INFINITY};
     const AdvanceBlock advance = choose_kernel(st, g);
     for (size_t start = lo; start < hi; start += BLOCK) {
         size_t end = hi - start > BLOCK ? start + BLOCK : hi;

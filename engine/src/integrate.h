@@ -22,6 +22,8 @@ typedef struct Stepper {
     double top;              /* m: height of the lid, or INFINITY when open */
     double bed_grain_diameter, bed_spacing_x, bed_spacing_y; /* rough bed, m */
     double max_speed;        /* m/s */
+    double drift_x;          /* m: the streamwise move taken off every grain's move this step
+                                (see AdvanceResult.max_step) */
     ForceCounters counters;
 } Stepper;
 
@@ -34,7 +36,9 @@ typedef struct AdvanceResult {
     long first_bad;          /* first grain whose new state is not finite or faster than
                                 max_speed (a numerical blow-up), or -1 */
     double max_speed;        /* m/s, fastest grain after the step */
-    double max_step;         /* m, farthest any grain moved in this step */
+    double max_step;         /* m, farthest any grain moved in this step, less drift_x along x:
+                                two grains come closer by at most twice this, whatever drift_x */
+    double vx_max, vx_min;   /* m/s, the extremes of the streamwise velocity after the step */
 } AdvanceResult;
 
 /* Advances grains lo..hi-1 by one time step (their collision kicks already added to their

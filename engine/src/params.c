@@ -116,8 +116,8 @@ const ParamSpec param_table[] = {
     CHOICE("collisions.search", "\"cells\"", search_choices, collision_search,
            "how touching pairs are found: cells (linked cells, O(N)) or all-pairs (O(N^2))"),
     NUM("collisions.skin", "m", "0", 0, 0.1, collision_skin,
-        "margin of the neighbour list beyond contact; it is rebuilt once a grain moved half of "
-        "it (0: 0.4 x the largest diameter)"),
+        "margin of the neighbour list beyond contact; it is rebuilt once two grains may have "
+        "come this much closer (0: 0.4 x the largest diameter)"),
     NUM("collisions.stiffness", "N/m", "1e4", 1e-3, 1e12, contact_stiffness,
         "spring stiffness k of soft contacts; the dashpot is set from the restitution"),
 

@@ -311,14 +311,15 @@ static int run_steps(Run *r)
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
         AdvanceResult res = collide_and_advance(r, lo, hi, x_lo, x_hi);
 
-        /* checks, in one reduction: the fastest grain, the first blown-up id, and the farthest
-         * move of this step (their sum over steps bounds every grain's move since the regroup) */
-        double check[3] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
-                           res.max_step};
+        /* checks, in one reduction: the fastest grain, the first blown-up id, the farthest move
+         * of this step less its drift (their sum over steps bounds how much closer any two
+         * grains came since the regroup), and the extremes of the streamwise velocity */
+        double check[5] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
+                           res.max_step, res.vx_max, -res.vx_min};
         if (par_size() > 1) { /* the step's first collective: here every rank waits for the
-                                  slowest, and the three numbers themselves take microseconds */
+                                  slowest, and the five numbers themselves take microseconds */
             double t0 = wall_now();
-            par_max_doubles(check, 3);
+            par_max_doubles(check, 5);
             timer_add(T_WAIT, t0);
         }
         if (check[1] > -INFINITY) {
@@ -332,6 +333,11 @@ static int run_steps(Run *r)
             return EXIT_BLOWUP;
         }
         bool regroup_due = collide && collider_moved(&r->collider, check[2]);
+        /* the next step's drift: the middle of this step's streamwise velocities, the same on
+         * every rank. Grains carried by the flow then rebuild the list only as they move apart
+         * from one another (in the bench scene, half as often) */
+        const double mid_vx = 0.5 * (check[3] - check[4]);
+        r->stepper.drift_x = isfinite(mid_vx) ? mid_vx * r->scene->dt : 0.0;
         exchange(r, regroup_due);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;

@@ -158,6 +158,25 @@ def test_cells_and_all_pairs_give_identical_trajectories(sedsim):
     assert pairs.timing()["physics"]["collision_search"] == "all-pairs"
 
 
+def test_a_common_drift_does_not_rebuild_the_list(sedsim):
+    """The list is rebuilt as the grains move apart from the step's drift, the middle of their
+    streamwise velocities: fifty grains carried along x at 1 m/s rebuild it about as often as
+    the same grains at rest on average (at 1 m/s a rebuild on the grains' own moves would come
+    every 20 steps, 2500 times), and still find the same contacts as the all-pairs search."""
+    still = box_of_50(sedsim, "initial.velocity=[0,0,0]", "time.duration=0.1")
+    carried = box_of_50(sedsim, "initial.velocity=[1,0,0]", "time.duration=0.1")
+    pairs = box_of_50(
+        sedsim, "initial.velocity=[1,0,0]", "time.duration=0.1", "collisions.search=all-pairs"
+    )
+    assert still.returncode == 0 and carried.returncode == 0 and pairs.returncode == 0
+    builds_still = still.timing()["counters"]["neighbour_list_builds"]
+    builds_carried = carried.timing()["counters"]["neighbour_list_builds"]
+    assert builds_carried <= 1.2 * builds_still + 2, (builds_carried, builds_still)
+    assert carried.timing()["counters"]["contacts"] > 20
+    assert np.array_equal(carried.frames()["velocity"], pairs.frames()["velocity"])
+    assert np.array_equal(carried.frames()["position"], pairs.frames()["position"])
+
+
 def test_a_time_step_too_long_for_collisions_is_reported(sedsim):
     r = box_of_50(sedsim, "time.dt=5e-3", "initial.velocity_spread=0.1")
     assert r.returncode == 3
