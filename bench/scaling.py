@@ -39,6 +39,8 @@ DECK = ROOT / "bench" / "lammps" / "in.sediment"
 RESULTS = ROOT / "bench" / "results"
 # domain mode with forces.precision=single (the flow and the forces in single precision)
 SINGLE_MODE = "domain-single"
+# the domain scene at one N and one rank, run five times as many steps (see CAVEATS)
+LONG_MODE = "domain-long"
 
 # The scene (SI units).
 D = 5e-4  # grain diameter, m
@@ -81,8 +83,12 @@ CAVEATS = """## Caveats
 - The machine has 2 cores shared with other work; the same run varies by up to 2x from one
   try to the next, which is why the fastest of several tries is shown. sedsim builds its first
   neighbour list in the setup, which is not timed here (timing.json `setup_seconds`, kept in the
-  csv); the list is rebuilt once the grains may have moved half a skin, and those rebuilds are in
-  the timed steps.
+  csv); the list is rebuilt once two grains may have come half a skin closer (each grain's move
+  taken less the drift all grains share in that step), and those rebuilds are in the timed steps
+  (column "list rebuilds"). The grains start at rest, and within the 200 steps the flow has
+  only begun to speed them up: the `domain-long` row runs the domain scene at one N for five
+  times as many steps, where the list is rebuilt more often and more grains touch, so its cost
+  per particle-step is higher.
 - On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
   the replicated and domain rows at 1 rank run the same code: their difference is noise.
 - This table always uses wall_seconds / (N steps), not a per-core figure.
@@ -103,6 +109,7 @@ class Result:
     compute_seconds: float | None = None
     communication_seconds: float | None = None
     setup_seconds: float | None = None  # sedsim: before step 1, left out of wall_seconds
+    rebuilds: int | None = None  # sedsim: neighbour-list rebuilds in the timed steps
     repeats: int = 0
     status: str = "ok"
     walls: list[float] = field(default_factory=list)
@@ -123,8 +130,11 @@ class Result:
             return f"sedsim free-stream (no collisions) {self.ranks}r"
         if self.search == "all-pairs":
             return f"sedsim replicated all-pairs {self.ranks}r"
+        ranks = f"{self.ranks} rank{'s' if self.ranks > 1 else ''}"
+        if self.mode == LONG_MODE:
+            return f"sedsim domain {ranks}, {self.steps} steps"
         mode = "domain, single-precision forces" if self.mode == SINGLE_MODE else self.mode
-        return f"sedsim {mode} {self.ranks} rank{'s' if self.ranks > 1 else ''}"
+        return f"sedsim {mode} {ranks}"
 
 
 def box(n: int) -> tuple[float, float, float]:
@@ -372,7 +382,7 @@ def run_sedsim(
     label_mode = "free-stream" if collisions == "none" else mode
     res = Result("sedsim", label_mode, search if collisions != "none" else "none", ranks, n, steps)
     precision = "single" if mode == SINGLE_MODE else "double"
-    engine_mode = "domain" if mode == SINGLE_MODE else mode
+    engine_mode = "domain" if mode in (SINGLE_MODE, LONG_MODE) else mode
     over = sedsim_overrides(n, steps, engine_mode, collisions, search, precision)
     missing = missing_keys(schema, over)
     if missing:
@@ -383,7 +393,7 @@ def run_sedsim(
     if check.returncode != 0:
         res.status = "not available: " + " ".join(check.stderr.split())[:300]
         return res
-    computes, comms, setups = [], [], []
+    computes, comms, setups, rebuilds = [], [], [], []
     for rep in range(repeats):
         outdir = tmp / f"sedsim-{label_mode}-{search}-{ranks}-{n}-{rep}"
         cmd = mpirun(ranks) + [str(SEDSIM), *args, "-o", str(outdir)]
@@ -409,6 +419,8 @@ def run_sedsim(
         setup = float(per_rank[0].get("setup_seconds", 0.0)) if per_rank else 0.0
         res.walls.append(float(timing["wall_seconds"]) - output - setup)
         setups.append(setup)
+        builds = int(timing.get("counters", {}).get("neighbour_list_builds", 0))
+        rebuilds.append(max(0, builds - 1) if collisions != "none" else 0)  # less the setup's
         computes.append(max((r.get("compute_seconds", 0.0) for r in per_rank), default=None))
         comms.append(max((r.get("communication_seconds", 0.0) for r in per_rank), default=None))
         shutil.rmtree(outdir, ignore_errors=True)
@@ -417,6 +429,7 @@ def run_sedsim(
     res.compute_seconds = computes[pick]
     res.communication_seconds = comms[pick]
     res.setup_seconds = setups[pick]
+    res.rebuilds = rebuilds[pick]
     res.repeats = repeats
     return res
 
@@ -444,6 +457,7 @@ def write_csv(results: list[Result], path: Path) -> None:
         "compute_seconds",
         "communication_seconds",
         "setup_seconds",
+        "list_rebuilds",
         "status",
     ]
     with path.open("w", newline="") as f:
@@ -465,6 +479,7 @@ def write_csv(results: list[Result], path: Path) -> None:
                     "" if r.compute_seconds is None else f"{r.compute_seconds:.6g}",
                     "" if r.communication_seconds is None else f"{r.communication_seconds:.6g}",
                     "" if r.setup_seconds is None else f"{r.setup_seconds:.6g}",
+                    "" if r.rebuilds is None else r.rebuilds,
                     r.status,
                 ]
             )
@@ -707,15 +722,16 @@ def write_md(
         "## Results",
         "",
         "| code | mode | search | ranks | N | steps | wall s | ns/particle-step "
-        "| ns/particle-step x cores | compute s | comm s | status |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| ns/particle-step x cores | compute s | comm s | list rebuilds | status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         lines.append(
             f"| {r.code} | {r.mode} | {r.search} | {r.ranks} | {r.n} | {r.steps} | "
             f"{fmt(r.wall_seconds)} | {fmt(r.ns)} | "
             f"{fmt(None if r.ns is None else r.ns * r.ranks)} | {fmt(r.compute_seconds)} | "
-            f"{fmt(r.communication_seconds)} | {r.status} |"
+            f"{fmt(r.communication_seconds)} | {'' if r.rebuilds is None else r.rebuilds} | "
+            f"{r.status} |"
         )
     lines += ["", "## LAMMPS / sedsim (ratio of ns per particle-step; > 1: sedsim faster)", ""]
     lines += ["| N | ranks | LAMMPS deck | LAMMPS ns | sedsim replicated ns | ratio "]
@@ -779,7 +795,7 @@ def plot(results: list[Result], sizes: list[int], stem: Path) -> None:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 7.5))
     series: dict[str, list[Result]] = {}
     for r in results:
-        if r.wall_seconds is not None:
+        if r.wall_seconds is not None and r.mode != LONG_MODE:  # one point: in the table only
             series.setdefault(r.label, []).append(r)
 
     def style_of(r: Result) -> dict:
@@ -939,6 +955,24 @@ def main() -> int:
                 sn_steps = max(10, round((2e5 if quick else 1e6) / n))
                 note(run_lammps(lmp, data, n, sn_steps, 1, lammps_log, 1, "sn"))
             data.unlink()
+        # a longer run of one point: the bench's 200 steps start from rest, and the list is
+        # rebuilt more often as the flow speeds the grains up and spreads their velocities
+        long_n = max([n for n in sizes if n <= 100_000], default=None)
+        if long_n is not None:
+            long_steps = 5 * steps_for(long_n, quick)
+            note(
+                run_sedsim(
+                    schema,
+                    long_n,
+                    long_steps,
+                    1,
+                    LONG_MODE,
+                    "hard-sphere",
+                    "cells",
+                    tmp,
+                    min(3, repeats_for(long_n, quick)),
+                )
+            )
         for n in allpairs:
             steps = min(steps_for(n, quick), max(5, round((2e7 if quick else 2e8) / (n * n / 2))))
             note(
