@@ -139,14 +139,19 @@ static void buffer_push(Buffer *b, const double *values, size_t n)
 /* doubles received from each side by the last shift_exchange */
 static int last_from_left, last_from_right;
 
-/* Sends to_left and to_right to the neighbours and receives theirs into `received` (from the
- * left first). from_left, from_right: how many doubles will come, or -1 to ask the neighbours
- * first (a refresh of the halo knows: the same grains as at the last full exchange). */
-static void shift_exchange(int from_left, int from_right)
+/* The messages of the exchange in flight (shift_post), completed by shift_wait. */
+static MPI_Request shift_requests[4];
+static bool shift_in_flight;
+
+/* Starts sending to_left and to_right to the neighbours and receiving theirs into `received`
+ * (from the left first); shift_wait completes it. from_left, from_right: how many doubles will
+ * come, or -1 to ask the neighbours first (a refresh of the halo knows: the same grains as at
+ * the last full exchange). */
+static void shift_post(int from_left, int from_right)
 {
     int left = (rank_ + size_ - 1) % size_, right = (rank_ + 1) % size_;
     int n_left = (int)to_left.count, n_right = (int)to_right.count;
-    MPI_Request req[4];
+    MPI_Request *req = shift_requests;
     if (from_left < 0 || from_right < 0) { /* both directions at once */
         MPI_Irecv(&from_left, 1, MPI_INT, left, 10, MPI_COMM_WORLD, &req[0]);
         MPI_Irecv(&from_right, 1, MPI_INT, right, 11, MPI_COMM_WORLD, &req[1]);
@@ -167,9 +172,21 @@ static void shift_exchange(int from_left, int from_right)
               &req[1]);
     MPI_Isend(to_right.data, n_right, MPI_DOUBLE, right, 12, MPI_COMM_WORLD, &req[2]);
     MPI_Isend(to_left.data, n_left, MPI_DOUBLE, left, 13, MPI_COMM_WORLD, &req[3]);
-    MPI_Waitall(4, req, MPI_STATUSES_IGNORE);
     received.count = need;
+    shift_in_flight = true;
+}
+
+static void shift_wait(void)
+{
+    MPI_Waitall(4, shift_requests, MPI_STATUSES_IGNORE);
     to_left.count = to_right.count = 0;
+    shift_in_flight = false;
+}
+
+static void shift_exchange(int from_left, int from_right)
+{
+    shift_post(from_left, from_right);
+    shift_wait();
 }
 
 enum { MIGRANT = 11, HALO = 9 };
@@ -270,7 +287,7 @@ void par_exchange_halo(Grains *g, const Slab *slab)
 
 enum { MOTION = 6 };
 
-void par_refresh_halo(Grains *g, const Slab *slab)
+void par_refresh_halo_start(const Grains *g, const Slab *slab)
 {
     if (size_ == 1) return;
     double shift_left = rank_ == 0 ? slab->length_x : 0.0;
@@ -285,7 +302,14 @@ void par_refresh_halo(Grains *g, const Slab *slab)
             buffer_push(side ? &to_right : &to_left, p, MOTION);
         }
     }
-    shift_exchange(halo_from_left * MOTION, halo_from_right * MOTION);
+    shift_post(halo_from_left * MOTION, halo_from_right * MOTION);
+}
+
+void par_refresh_halo_finish(Grains *g, bool keep)
+{
+    if (size_ == 1 || !shift_in_flight) return;
+    shift_wait();
+    if (!keep) return;
     size_t copies = received.count / MOTION;
     if (g->n_own + copies != g->n)
         die(EXIT_INTERNAL, "halo of %zu grains refreshed with %zu", g->n - g->n_own, copies);

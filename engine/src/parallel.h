@@ -3,6 +3,7 @@
 #ifndef SEDSIM_PARALLEL_H
 #define SEDSIM_PARALLEL_H
 
+#include <stdbool.h>
 #include <stddef.h>
 
 #include "grains.h"
@@ -33,9 +34,12 @@ size_t par_migrate(Grains *g, const Slab *slab);
 /* Appends copies of the neighbours' grains within `halo` of this slab (x shifted across the
  * periodic boundary) after the own grains. */
 void par_exchange_halo(Grains *g, const Slab *slab);
-/* Sends the current positions and velocities of the same grains as the last
- * par_exchange_halo, into the same halo slots (between neighbour-list rebuilds). */
-void par_refresh_halo(Grains *g, const Slab *slab);
+/* Starts sending the current positions and velocities of the same grains as the last
+ * par_exchange_halo (between neighbour-list rebuilds); par_refresh_halo_finish waits for the
+ * neighbours' and writes them into the same halo slots, or drops them (keep false: the grains
+ * are about to migrate). Other messages may pass in between (the step's checks). */
+void par_refresh_halo_start(const Grains *g, const Slab *slab);
+void par_refresh_halo_finish(Grains *g, bool keep);
 /* Gathers every rank's own grains to rank 0 into `all` (indexed by id; rank 0 only) and checks
  * that each id arrives exactly once. */
 void par_gather_grains(const Grains *g, Grains *all);

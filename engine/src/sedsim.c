@@ -248,8 +248,11 @@ static void exchange(Run *r, bool regroup_due)
     if (par_size() > 1) { /* the ranks are in step since the checks' reduction */
         double t0 = wall_now();
         if (!r->domain) par_allgather_state(&r->grains);
-        else if (!collide || regroup_due) migrate(r);
-        else par_refresh_halo(&r->grains, &r->slab);
+        else if (collide && !regroup_due) par_refresh_halo_finish(&r->grains, true);
+        else {
+            par_refresh_halo_finish(&r->grains, false);
+            migrate(r);
+        }
         timer_add(T_TRANSFER, t0);
     }
     if (collide && regroup_due) {
@@ -310,6 +313,13 @@ static int run_steps(Run *r)
         advanced_range(r, &lo, &hi);
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
         AdvanceResult res = collide_and_advance(r, lo, hi, x_lo, x_hi);
+        if (r->domain && collide && par_size() > 1) {
+            /* the halo copies' new state is sent now: it passes while the ranks wait for one
+             * another in the checks' reduction (exchange() receives it) */
+            double t0 = wall_now();
+            par_refresh_halo_start(g, &r->slab);
+            timer_add(T_TRANSFER, t0);
+        }
 
         /* checks, in one reduction: the fastest grain, the first blown-up id, the farthest move
          * of this step less its drift (their sum over steps bounds how much closer any two
@@ -322,13 +332,16 @@ static int run_steps(Run *r)
             par_max_doubles(check, 5);
             timer_add(T_WAIT, t0);
         }
-        if (check[1] > -INFINITY) {
+        const bool blown_up = check[1] > -INFINITY;
+        const bool too_fast = collide && check[0] * r->scene->dt > 0.25 * r->min_diameter;
+        if (blown_up || too_fast) par_refresh_halo_finish(g, false); /* before the reports' messages */
+        if (blown_up) {
             if (!r->domain) par_allgather_state(g);
             const Grains *all = all_grains(r);
             if (par_rank() == 0) report_blowup(r, all, step, (int64_t)(-check[1]));
             return EXIT_BLOWUP;
         }
-        if (collide && check[0] * r->scene->dt > 0.25 * r->min_diameter) {
+        if (too_fast) {
             if (par_rank() == 0) report_fast_collisions(r, step, check[0]);
             return EXIT_BLOWUP;
         }
