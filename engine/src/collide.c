@@ -226,10 +226,15 @@ static void build_cells(Collider *c, const Grains *g, double x_lo, double x_hi)
     }
     /* per length, so that finding a grain's cell takes a product, not a quotient */
     for (int k = 0; k < 3; k++) c->cells_per_length[k] = (double)c->ncell[k] / span[k];
-    /* strides: the axis with the fewest cells varies fastest, the one with the most slowest */
+    /* strides: the axis with the fewest cells varies fastest, the one with the most slowest;
+     * but x slowest in a slab of domain mode on several ranks, so that the grains the
+     * neighbours need each step (those near the slab's ends) lie together at the ends of the
+     * arrays, not scattered through them */
     int order[3] = {0, 1, 2};
-    for (int a = 0; a < 2; a++)
-        for (int b = a + 1; b < 3; b++)
+    const int sorted_axes = c->periodic_x ? 3 : 2;
+    if (!c->periodic_x) order[0] = 2, order[2] = 0;
+    for (int a = 0; a < sorted_axes - 1; a++)
+        for (int b = a + 1; b < sorted_axes; b++)
             if (c->ncell[order[b]] < c->ncell[order[a]]) {
                 int t = order[a];
                 order[a] = order[b], order[b] = t;
