@@ -26,7 +26,8 @@ typedef struct Collider {
     double skin;               /* m: the neighbour list holds pairs this much beyond contact */
     double reach;              /* largest contact distance plus the skin, m: the cell size */
     /* cells: grains sorted by cell (counting sort). The axis with the most cells varies
-     * slowest, so that neighbouring cells lie close together in memory. */
+     * slowest, so that neighbouring cells lie close together in memory; in a slab of domain
+     * mode on several ranks x does, so that the grains the neighbours copy lie at the ends. */
     long ncell[3], stride[3];
     double origin_x, cells_per_length[3]; /* m; cells per metre along each axis */
     size_t cells_capacity, grains_capacity;
