@@ -102,19 +102,28 @@ static double draw(const Scene *s, const Distribution *dist, uint64_t grain, uin
 /* ---- overlap checks for random placement: a hashed grid of cells at least one largest
  * diameter wide. Along the periodic x and y the box holds a whole number of cells, so that the
  * cells next to one another across the wrap are neighbours in the grid too (with a narrower last
- * cell, two grains one on each side of the wrap could overlap from cells two apart). */
+ * cell, two grains one on each side of the wrap could overlap from cells two apart). The cells
+ * are numbered with z fastest and the bucket is that number modulo a power of two, so that the
+ * three cells of a column above one another share a cache line of the bucket heads; each placed
+ * grain keeps its position and radius beside its link, so that a look at it is one cache line. */
+
+typedef struct PlacedGrain {
+    double x, y, z, radius; /* m */
+    long next;              /* the next grain in the same bucket, or -1 */
+} PlacedGrain;
 
 typedef struct PlacedGrid {
     double cell[3];   /* m */
-    long count[2];    /* cells along x and y */
+    long count[3];    /* cells along x and y; along z, as many as the box has room for */
     size_t mask;
-    long *head, *next;
+    long *head;
+    PlacedGrain *placed; /* by grain index */
 } PlacedGrid;
 
-static size_t cell_hash(long ix, long iy, long iz, size_t mask)
+static size_t cell_hash(const PlacedGrid *pg, long ix, long iy, long iz)
 {
-    uint64_t h = mix64((uint64_t)ix * 73856093ull ^ (uint64_t)iy * 19349663ull ^ (uint64_t)iz * 83492791ull);
-    return (size_t)h & mask;
+    const uint64_t cell = ((uint64_t)ix * (uint64_t)pg->count[1] + (uint64_t)iy) * (uint64_t)pg->count[2];
+    return (size_t)(cell + (uint64_t)iz) & pg->mask;
 }
 
 static void placed_cell(const PlacedGrid *pg, double x, double y, double z, long at[3])
@@ -133,11 +142,15 @@ static int overlaps(const PlacedGrid *pg, const Grains *g, const Scene *s, doubl
     for (long a = -1; a <= 1; a++)
         for (long b = -1; b <= 1; b++)
             for (long c = -1; c <= 1; c++) {
-                long ix = ((at[0] + a) % nx + nx) % nx, iy = ((at[1] + b) % ny + ny) % ny;
-                for (long j = pg->head[cell_hash(ix, iy, at[2] + c, pg->mask)]; j >= 0; j = pg->next[j]) {
-                    double dx = nearest_image(x - g->x[j], s->domain_size[0]);
-                    double dy = nearest_image(y - g->y[j], s->domain_size[1]);
-                    double dz = z - g->z[j], reach = r + g->radius[j];
+                /* at[] lies in the grid: one cell across the wrap at most (no division) */
+                long ix = at[0] + a, iy = at[1] + b;
+                ix += ix < 0 ? nx : ix >= nx ? -nx : 0;
+                iy += iy < 0 ? ny : iy >= ny ? -ny : 0;
+                for (long j = pg->head[cell_hash(pg, ix, iy, at[2] + c)]; j >= 0; j = pg->placed[j].next) {
+                    const PlacedGrain *q = &pg->placed[j];
+                    double dx = nearest_image(x - q->x, s->domain_size[0]);
+                    double dy = nearest_image(y - q->y, s->domain_size[1]);
+                    double dz = z - q->z, reach = r + q->radius;
                     if (dx * dx + dy * dy + dz * dz < reach * reach) return 1;
                 }
             }
@@ -148,8 +161,8 @@ static void insert(PlacedGrid *pg, const Grains *g, size_t i)
 {
     long at[3];
     placed_cell(pg, g->x[i], g->y[i], g->z[i], at);
-    size_t h = cell_hash(at[0], at[1], at[2], pg->mask);
-    pg->next[i] = pg->head[h];
+    size_t h = cell_hash(pg, at[0], at[1], at[2]);
+    pg->placed[i] = (PlacedGrain){g->x[i], g->y[i], g->z[i], g->radius[i], pg->head[h]};
     pg->head[h] = (long)i;
 }
 
@@ -178,11 +191,13 @@ static int place_random(const Scene *s, Grains *g, Diag *d)
         pg.count[k] = (long)fmax(1.0, floor(s->domain_size[k] / dmax));
         pg.cell[k] = s->domain_size[k] / (double)pg.count[k];
     }
+    /* along z only for the numbering: a cell beyond the count shares a bucket, harmlessly */
+    pg.count[2] = (long)ceil(fmax(hi[2], 0.0) / dmax) + 2;
     size_t buckets = 1;
     while (buckets < 2 * g->n) buckets <<= 1;
     pg.mask = buckets - 1;
     pg.head = malloc(buckets * sizeof *pg.head);
-    pg.next = malloc(g->n * sizeof *pg.next);
+    pg.placed = malloc((g->n ? g->n : 1) * sizeof *pg.placed);
     for (size_t b = 0; b < buckets; b++) pg.head[b] = -1;
     int err = 0;
     for (size_t i = 0; i < g->n && !err; i++) {
@@ -207,7 +222,7 @@ static int place_random(const Scene *s, Grains *g, Diag *d)
         }
     }
     free(pg.head);
-    free(pg.next);
+    free(pg.placed);
     return err;
 }
 
