@@ -104,7 +104,7 @@ HOT_INLINE double fast_exp(double y)
     /* y = (64 n + j) ln 2 / 64 + r: i = 64 n + j, the nearest integer to y 64 / ln 2, read from
      * the low bits of a shifted sum */
     const double shift = 0x1.8p52;
-    double t = MUL_ADD(y, FASTMATH_EXP_STEPS / 0.6931471805599453, shift);
+    double t = MUL_ADD(y, FASTMATH_EXP_STEPS / FASTMATH_LN2, shift);
     uint64_t i_bits = fastmath_double_to_bits(t);
     double i = t - shift;
     double r = MUL_ADD(i, -FASTMATH_LN2_LO / FASTMATH_EXP_STEPS,
