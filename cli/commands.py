@@ -125,16 +125,16 @@ def _sweep_local(args: argparse.Namespace, body: dict[str, Any]) -> tuple[Table 
     """The service's own queue, runner and sweep manager, in this process."""
     from sedlab.engine import MPI_ROOT_ENV
     from server.lab import Lab
+    from server.models import SweepStatus
     from server.settings import Settings
-    from server.sweeps import SWEEP_FILES, SweepManager, SweepRequest
+    from server.sweeps import SWEEP_FILES, SweepRequest
 
     for name, value in MPI_ROOT_ENV.items():
         os.environ.setdefault(name, value)
     extra = {"cores": args.cores} if args.cores else {}
     lab = Lab.open(Settings(var_dir=args.out / "var", **extra))
-    manager = SweepManager(lab)
-    lab.runner.start()
-    manager.start()
+    manager = lab.sweeps
+    lab.start()
     try:
         sweep, errors = manager.submit("cli", SweepRequest(**body))
         if sweep is None:
@@ -148,18 +148,17 @@ def _sweep_local(args: argparse.Namespace, body: dict[str, Any]) -> tuple[Table 
                 last = sweep.message
             time.sleep(0.3)
         for name in SWEEP_FILES:
-            if sweep.status != "failed":
+            if sweep.status is not SweepStatus.FAILED:
                 dest = args.out / name
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 try:
                     dest.write_bytes(manager.file(sweep, name).read_bytes())
                 except ValueError as e:  # the model figure of a sweep on one rank count
                     print(f"sedlab: {name} not written: {e}", file=sys.stderr)
-        print(f"sedlab: sweep {sweep.status}: {sweep.message}", file=sys.stderr)
-        return manager.table(sweep), sweep.status == "succeeded"
+        print(f"sedlab: sweep {sweep.status.value}: {sweep.message}", file=sys.stderr)
+        return manager.table(sweep), sweep.status is SweepStatus.SUCCEEDED
     finally:
-        manager.stop()
-        lab.runner.shutdown()
+        lab.close()
 
 
 def _sweep_remote(args: argparse.Namespace, body: dict[str, Any]) -> tuple[Table | None, bool]:

@@ -1,7 +1,8 @@
 """Who may sign in, and how long: courses, rosters, sessions, LTI launch states, the audit log.
 
 Everything secret is kept as a hash: passwords with argon2, one-time sign-in codes and session
-tokens (random, 60 and 256 bits) with SHA-256. Tables live in the lab's SQLite file.
+tokens (random, 60 and 256 bits) with SHA-256. Tables live in the lab's SQLite file, made by
+server/db.py.
 """
 
 from __future__ import annotations
@@ -161,8 +162,6 @@ class Accounts:
         self.code_seconds = code_seconds
         self._hasher = PasswordHasher(time_cost=time_cost, memory_cost=memory_kib)
         self._dummy: str | None = None
-        with connect(path) as db:
-            db.executescript(SCHEMA)
 
     # courses
     def add_course(self, course: str, title: str, self_signup: bool = False) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""The FastAPI app: its parts start with the app and the runner stops with it."""
+"""The FastAPI app over the lab's parts (server/lab.py): they start and stop with it."""
 
 from __future__ import annotations
 
@@ -43,12 +43,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             else str((settings.var_dir / "instructor_token").resolve())
         )
         print(f"sedlab: the instructor token is in {source}", file=sys.stderr, flush=True)
-        lab.runner.start()
+        lab.start()
         try:
             yield
         finally:
-            lab.runner.shutdown()
-            lab.store.close()
+            lab.close()
 
     app = FastAPI(
         title="sedlab",

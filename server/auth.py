@@ -15,7 +15,8 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request, Response
 
 from server.accounts import ADMIN_LOGIN, COURSE, LOGIN, Identity
-from server.lab import Lab, get_lab
+from server.deps import get_lab
+from server.lab import Lab
 
 COOKIE = "sedlab_token"
 CSRF_COOKIE = "sedlab_csrf"

@@ -14,7 +14,7 @@ from grading.bundle import Bundle
 from grading.handin import handins, texts
 from grading.printable import html_page, pdf
 from sedlab.exercises import Catalog, get_key, is_timing_study, strays
-from server.models import RunStatus
+from server.models import RunStatus, SweepStatus
 from server.store import Store
 from server.sweeps import Sweep, SweepManager
 
@@ -46,7 +46,7 @@ def evidence(
     done = [r for r in store.list(owner=owner) if r.status is RunStatus.SUCCEEDED]
     timing = is_timing_study(ex)
     runs = [] if timing else [r for r in done if not strays(ex, r.scene, preset)]
-    mine = [s for s in sweeps.list(owner) if s.status == "succeeded"] if timing else []
+    mine = [s for s in sweeps.list(owner) if s.status is SweepStatus.SUCCEEDED] if timing else []
     kept = [s for s in mine if not strays(ex, s.request.get("scene", {}))]
     return {
         "exercise": {
@@ -98,8 +98,8 @@ def fill_sweeps(
         if sweep is None or sweep.owner != owner:
             warnings.append(f"sweep {entry['id']} is not one of your sweeps in the lab")
             continue
-        if sweep.status != "succeeded":
-            raise HandInRefused(f"sweep {sweep.id} has not succeeded ({sweep.status})")
+        if sweep.status is not SweepStatus.SUCCEEDED:
+            raise HandInRefused(f"sweep {sweep.id} has not succeeded ({sweep.status.value})")
         try:
             _put_sweep(entry, sweep, sweeps, files, figures)
         except ValueError as e:  # a sweep without timed points draws no chart

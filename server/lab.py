@@ -1,22 +1,25 @@
-"""The service's parts, made once at start and shared by the routes."""
+"""The composition root: every part of the service, made once at start (Lab.open) over the one
+SQLite file, and taken by the routes through server/deps.py."""
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated
-
-from fastapi import Depends, HTTPException, Request
 
 from server.accounts import Accounts
 from server.backends import Backend, HostfileBackend, LocalBackend, SlurmBackend
 from server.checks import Checks
+from server.db import open_db
 from server.engine import Engine
+from server.lti import Lti
+from server.reports import Reports
 from server.runner import Runner
 from server.settings import Settings
-from server.storage import below_floor
 from server.store import Store
+from server.sweeps import SweepManager
+from server.uploads import Uploads
 
 BACKENDS = {"local": LocalBackend, "hostfile": HostfileBackend, "slurm": SlurmBackend}
 
@@ -49,11 +52,17 @@ class Lab:
     engine: Engine
     runner: Runner
     checks: Checks
+    sweeps: SweepManager
+    reports: Reports
+    uploads: Uploads
     instructor_token: str
+    _lti: Lti | None = field(default=None, repr=False)
+    _lti_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @classmethod
     def open(cls, settings: Settings) -> Lab:
         private_var(settings.var_dir)
+        open_db(settings.db_path)
         store = Store(settings.db_path)
         backend: Backend = BACKENDS[settings.backend](settings)
         cores = backend.cores()  # a hostfile's slots, a Slurm partition's CPUs
@@ -67,27 +76,35 @@ class Lab:
         )
         if accounts.course(settings.default_course) is None:
             accounts.add_course(settings.default_course, "sedlab")
+        engine = Engine(settings.sedsim, settings.check_seconds)
+        runner = Runner(store, backend, settings)
+        s = settings
         return cls(
             settings=settings,
             store=store,
             accounts=accounts,
-            engine=Engine(settings.sedsim, settings.check_seconds),
-            runner=Runner(store, backend, settings),
-            checks=Checks(settings.check_concurrency, settings.check_cap_per_student),
+            engine=engine,
+            runner=runner,
+            checks=Checks(s.check_concurrency, s.check_cap_per_student),
+            sweeps=SweepManager(store, runner, engine, settings),
+            reports=Reports(s.var_dir / "reports", store, s.runs_dir),
+            uploads=Uploads(s.var_dir / "uploads", s.max_upload_bytes, s.max_uploads, s.sedsim),
             instructor_token=settings.resolved_instructor_token(),
         )
 
+    @property
+    def lti(self) -> Lti:
+        """Made on first use: the tool's key is generated then, on a lab's first LTI request."""
+        with self._lti_lock:
+            if self._lti is None:
+                s = self.settings
+                self._lti = Lti(s.lti_platforms, self.accounts, s.var_dir)
+            return self._lti
 
-def get_lab(request: Request) -> Lab:
-    return request.app.state.lab
+    def start(self) -> None:
+        """The runner's thread, which queues the sweeps' runs too."""
+        self.runner.start()
 
-
-def room_for_runs(request: Request) -> None:
-    """A dependency of the routes that start runs: 507 below the free-space floor."""
-    s = get_lab(request).settings
-    why = below_floor([s.var_dir, s.runs_dir], s.min_free_bytes)
-    if why is not None:
-        raise HTTPException(507, why)
-
-
-RoomForRuns = Annotated[None, Depends(room_for_runs)]
+    def close(self) -> None:
+        self.runner.shutdown()
+        self.store.close()

@@ -1,4 +1,4 @@
-"""Run states and the request and response bodies of the API."""
+"""Run and sweep states and the request and response bodies of the API."""
 
 from __future__ import annotations
 
@@ -20,6 +20,17 @@ class RunStatus(StrEnum):
     @property
     def finished(self) -> bool:
         return self not in (RunStatus.QUEUED, RunStatus.RUNNING)
+
+
+class SweepStatus(StrEnum):
+    RUNNING = "running"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+    @property
+    def finished(self) -> bool:
+        return self is not SweepStatus.RUNNING
 
 
 # shared by a run and a sweep's runs: a sweep point is a run request
@@ -134,6 +145,9 @@ class RunOut(BaseModel):
     owner: str
     label: str
     exercise: str = Field(default="", description="the exercise it was run for, if any")
+    sweep_id: str | None = Field(
+        default=None, description="the sweep that queued it (GET /api/sweeps/{id}), if any"
+    )
     status: RunStatus
     progress: float = Field(ge=0, le=1)
     step: int

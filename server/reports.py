@@ -1,9 +1,9 @@
 """Submitted report bundles: every version kept under var/reports/, graded on request.
 
 A report is one student's hand-in for one exercise; each submission adds a version (a zip under
-var/reports/<id>/v<N>.zip, listed in var/reports/reports.sqlite3). Runs a bundle lists by their
-lab id are filled in from the lab's own files: their resolved scene and the summary numbers
-grading.summary makes, so a bundle's numbers come from the runs themselves.
+var/reports/<id>/v<N>.zip, listed in the lab's SQLite file beside the runs, server/db.py). Runs a
+bundle lists by their lab id are filled in from the lab's own files: their resolved scene and the
+summary numbers grading.summary makes, so a bundle's numbers come from the runs themselves.
 """
 
 from __future__ import annotations
@@ -14,8 +14,7 @@ import json
 import sqlite3
 import time
 import uuid
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,18 +107,10 @@ class Reports:
         self.runs = runs
         self.runs_dir = runs_dir
         root.mkdir(parents=True, exist_ok=True)
-        with self._db() as db:
-            db.execute("PRAGMA journal_mode=WAL")
-            db.executescript(SCHEMA)
 
-    @contextmanager
-    def _db(self) -> Iterator[sqlite3.Connection]:
-        db = sqlite3.connect(self.root / "reports.sqlite3", timeout=30, isolation_level=None)
-        db.row_factory = sqlite3.Row
-        try:
-            yield db
-        finally:
-            db.close()
+    def _db(self) -> AbstractContextManager[sqlite3.Connection]:
+        """The lab's one file, where the runs are too (its tables made by server.db.open_db)."""
+        return self.runs.db()
 
     # making a bundle complete
     def complete(

@@ -7,6 +7,7 @@ import logging
 import re
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from server.backends import Backend, Execution, LaunchSpec
@@ -50,6 +51,8 @@ class Runner:
         self._detached: set[str] = set()
         self._watchers: list[threading.Thread] = []
         self._stopping = False
+        self._kicked = False  # woken since the last round: no wait before the next
+        self._rounds: list[Callable[[], None]] = []
         self._thread = threading.Thread(target=self._dispatch, name="sedlab-dispatch", daemon=True)
 
     def folder(self, run_id: str) -> RunDir:
@@ -94,8 +97,14 @@ class Runner:
             w.join(timeout=self.settings.cancel_grace_seconds + 5)
         self._thread.join(timeout=5)
 
+    def each_round(self, step: Callable[[], None]) -> None:
+        """Call step on each of the dispatch thread's rounds, outside the runner's lock (a sweep
+        queueing its next run once its current one has ended)."""
+        self._rounds.append(step)
+
     def wake(self) -> None:
         with self._cond:
+            self._kicked = True
             self._cond.notify_all()
 
     def ranks_in_flight(self) -> int:
@@ -155,7 +164,15 @@ class Runner:
                         continue
                 except Exception:  # the store was busy, say: the queue goes on next round
                     log.exception("dispatch round failed")
-                self._cond.wait(timeout=0.5)
+            for step in self._rounds:
+                try:
+                    step()
+                except Exception:  # the store was busy, say: tried again next round
+                    log.exception("round step %s failed", getattr(step, "__qualname__", step))
+            with self._cond:
+                if not self._kicked and not self._stopping:
+                    self._cond.wait(timeout=0.5)
+                self._kicked = False
 
     def _start_next(self) -> bool:
         """Start the oldest queued run if it fits now; call with the lock held."""
@@ -247,6 +264,7 @@ class Runner:
                 timing=read_timing(folder),
                 scheduler=execution.scheduler(),
             )
+            self._kicked = True
             self._cond.notify_all()
 
     def _guard(self, run: Run, execution: Execution, ended: threading.Event) -> None:

@@ -1,4 +1,4 @@
-"""The job store: SQLite in WAL mode, one row per run."""
+"""The job store: the runs table of the lab's SQLite file (server/db.py), one row per run."""
 
 from __future__ import annotations
 
@@ -41,7 +41,8 @@ CREATE TABLE IF NOT EXISTS runs (
     backend TEXT NOT NULL DEFAULT 'local',
     job_id TEXT,
     scheduler TEXT,
-    exercise TEXT NOT NULL DEFAULT ''
+    exercise TEXT NOT NULL DEFAULT '',
+    sweep_id TEXT
 );
 CREATE INDEX IF NOT EXISTS runs_status ON runs (status, created);
 CREATE INDEX IF NOT EXISTS runs_owner ON runs (owner, created);
@@ -73,6 +74,7 @@ class Run:
     job_id: str | None = None  # the backend's handle: mpirun's session id, a Slurm job id
     scheduler: dict[str, Any] | None = None  # a batch scheduler's word on it (state, queue)
     exercise: str = ""  # the exercise it was run for (its history on the page)
+    sweep_id: str | None = None  # the sweep that queued it
 
     @property
     def progress(self) -> float:
@@ -89,6 +91,7 @@ ADDED = {
     "job_id": "TEXT",
     "scheduler": "TEXT",
     "exercise": "TEXT NOT NULL DEFAULT ''",
+    "sweep_id": "TEXT",
 }
 
 
@@ -139,17 +142,10 @@ class Store:
     runner's rounds (flush), so a run's end is never lost to a full disk while the service lives."""
 
     def __init__(self, path: Path) -> None:
+        """path: the lab's file, made and brought up to date by server.db.open_db."""
         self.path = path
         self._pending: dict[str, dict[str, Any]] = {}
         self._lock = threading.Lock()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with self._db() as db:
-            db.execute("PRAGMA journal_mode=WAL")
-            db.executescript(SCHEMA)
-            have = {row["name"] for row in db.execute("PRAGMA table_info(runs)")}
-            for name, kind in ADDED.items():
-                if name not in have:
-                    db.execute(f"ALTER TABLE runs ADD COLUMN {name} {kind}")
         # Held open while the service lives: SQLite drops the -wal and -shm files when the last
         # connection closes, and a reader that has to make them anew fails on a full disk.
         self._keeper = sqlite3.connect(path, check_same_thread=False)
@@ -158,24 +154,25 @@ class Store:
     def close(self) -> None:
         self._keeper.close()
 
-    def _db(self) -> AbstractContextManager[sqlite3.Connection]:
+    def db(self) -> AbstractContextManager[sqlite3.Connection]:
+        """A connection to the lab's file, for the tables beside runs (sweeps, reports)."""
         return connect(self.path)
 
     def probe(self) -> None:
         """Write one row (readiness: the store takes writes); raises what the disk says."""
-        with self._db() as db:
+        with self.db() as db:
             db.execute("INSERT OR REPLACE INTO probe (id, at) VALUES (1, ?)", (time.time(),))
 
     # runs
     def add(self, run: Run) -> None:
-        with self._db() as db:
+        with self.db() as db:
             db.execute("BEGIN IMMEDIATE")
             _insert(db, run)
             db.execute("COMMIT")
 
     def add_if_under_cap(self, run: Run, cap: int) -> bool:
         """Insert the run unless its owner already has `cap` queued or running runs."""
-        with self._db() as db:
+        with self.db() as db:
             db.execute("BEGIN IMMEDIATE")
             rows = db.execute(
                 "SELECT id FROM runs WHERE owner = ? AND status IN (?, ?)",
@@ -189,7 +186,7 @@ class Store:
             return True
 
     def get(self, run_id: str) -> Run | None:
-        with self._db() as db:
+        with self.db() as db:
             row = db.execute("SELECT * FROM runs WHERE id = ?", (run_id,)).fetchone()
         return self._shown(_from_row(row)) if row else None
 
@@ -208,7 +205,7 @@ class Store:
             moved = self.pending()
             query += f" AND (status = ? OR id IN ({','.join('?' for _ in moved)}))"
             args = [*args, status.value, *moved]
-        with self._db() as db:
+        with self.db() as db:
             rows = db.execute(query + " ORDER BY created, rowid", args).fetchall()
         runs = [self._shown(_from_row(r)) for r in rows]
         return [r for r in runs if status is None or r.status is status]
@@ -272,7 +269,7 @@ class Store:
         query = f"UPDATE runs SET {sets} WHERE id = ?"
         if only_if is not None:
             query, args = query + " AND status = ?", [*args, only_if.value]
-        with self._db() as db:
+        with self.db() as db:
             return db.execute(query, args).rowcount == 1
 
     def _shown(self, run: Run) -> Run:

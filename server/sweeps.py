@@ -2,7 +2,8 @@
 
 A sweep puts its runs into the normal queue one at a time, so that its points never time each
 other; the table (sedlab.scaling) is made from the runs' timing.json as they finish. Each sweep is
-one JSON file under var/sweeps/, so a restarted service carries on with the points left.
+a row of the lab's SQLite file (server/db.py), so a restarted service carries on with the points
+left; its final table and downloads are files under var/sweeps/<id>/.
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ import json
 import logging
 import math
 import os
+import sqlite3
 import tempfile
 import threading
 import time
 import uuid
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -25,16 +27,38 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sedlab import machine_load
 from sedlab.figures import FIGURES, FORMATS, write_figure
 from sedlab.scaling import TIMED_FIELDS, Sample, Table, build_table
-from server.lab import Lab
-from server.models import FieldError, Ranks, RunRequest, RunStatus, WallSeconds
-from server.store import Run
+from server.engine import Engine
+from server.models import FieldError, Ranks, RunRequest, RunStatus, SweepStatus, WallSeconds
+from server.runner import Runner
+from server.settings import Settings
+from server.store import Run, Store
 from server.validation import check_request
 
 log = logging.getLogger("sedlab.sweeps")
 # per-rank values of timing.json the machine model reads, besides compute_seconds
 MODEL_COUNTS = TIMED_FIELDS[1:]
 MAX_RUNS = 240  # points x repeats of one sweep
-TICK_SECONDS = 0.2
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS sweeps (
+    id TEXT PRIMARY KEY,
+    owner TEXT NOT NULL,
+    label TEXT NOT NULL,
+    created REAL NOT NULL,
+    cores INTEGER NOT NULL,
+    request TEXT NOT NULL,
+    scenes TEXT NOT NULL,
+    points TEXT NOT NULL,
+    wall_seconds REAL NOT NULL,
+    steps TEXT NOT NULL,
+    status TEXT NOT NULL,
+    finished REAL,
+    message TEXT NOT NULL,
+    next INTEGER NOT NULL,
+    failures INTEGER NOT NULL
+);
+CREATE INDEX IF NOT EXISTS sweeps_owner ON sweeps (owner, created);
+"""
 
 # name: (media type, what it is made from)
 SWEEP_FILES: dict[str, str] = {
@@ -112,7 +136,7 @@ class Sweep:
     points: list[Point]
     wall_seconds: float
     steps: dict[str, int]
-    status: str = "running"  # running, succeeded, failed, cancelled
+    status: SweepStatus = SweepStatus.RUNNING
     finished: float | None = None
     message: str = ""
     next: int = 0  # index of the point to queue next
@@ -120,16 +144,35 @@ class Sweep:
 
     @property
     def done(self) -> bool:
-        return self.status != "running"
-
-    def to_json(self) -> str:
-        return json.dumps(asdict(self))
+        return self.status.finished
 
     @classmethod
-    def from_json(cls, text: str) -> Sweep:
-        data = json.loads(text)
-        data["points"] = [Point(**p) for p in data["points"]]
-        return cls(**data)
+    def from_dict(cls, data: dict[str, Any]) -> Sweep:
+        """A sweep from its row's values (or an older lab's sweep.json), nested parts decoded."""
+        points = [Point(**p) for p in data["points"]]
+        return cls(**{**data, "points": points, "status": SweepStatus(data["status"])})
+
+
+SWEEP_COLUMNS = [f.name for f in fields(Sweep)]
+SWEEP_JSON = ("request", "scenes", "points", "steps")
+
+
+def save_sweep(db: sqlite3.Connection, sweep: Sweep, replace: bool = True) -> None:
+    """Write the sweep's row (or, with replace=False, only when there is none yet)."""
+    row = asdict(sweep)
+    values = [json.dumps(row[k]) if k in SWEEP_JSON else row[k] for k in SWEEP_COLUMNS]
+    names = ",".join(f'"{k}"' for k in SWEEP_COLUMNS)
+    db.execute(
+        f"INSERT OR {'REPLACE' if replace else 'IGNORE'} INTO sweeps ({names}) "
+        f"VALUES ({','.join('?' for _ in SWEEP_COLUMNS)})",
+        [v.value if isinstance(v, SweepStatus) else v for v in values],
+    )
+
+
+def sweep_from_row(row: sqlite3.Row) -> Sweep:
+    return Sweep.from_dict(
+        {k: json.loads(row[k]) if k in SWEEP_JSON else row[k] for k in SWEEP_COLUMNS}
+    )
 
 
 def scene_for(request: SweepRequest, grains: int, mode: str) -> dict[str, Any]:
@@ -146,9 +189,9 @@ def scene_for(request: SweepRequest, grains: int, mode: str) -> dict[str, Any]:
     return scene
 
 
-def samples_of(lab: Lab, sweep: Sweep) -> list[Sample]:
+def samples_of(store: Store, sweep: Sweep) -> list[Sample]:
     """One Sample per finished run of the sweep, with whether another run overlapped it."""
-    runs = {r.id: r for r in lab.store.list()}
+    runs = {r.id: r for r in store.list()}
     out = []
     for pt in sweep.points:
         run = runs.get(pt.run_id or "")
@@ -212,39 +255,31 @@ def _overlapped(run: Run, runs: Any) -> bool:
 
 
 class SweepManager:
-    """Holds the sweeps, queues each one's next run when its previous one ends."""
+    """Holds the sweeps, queues each one's next run when its previous one ends: on each of the
+    runner's rounds (its one thread watches the store for both)."""
 
-    def __init__(self, lab: Lab) -> None:
-        self.lab = lab
-        self.dir = lab.settings.var_dir / "sweeps"
+    def __init__(self, store: Store, runner: Runner, engine: Engine, settings: Settings) -> None:
+        self.store = store
+        self.runner = runner
+        self.engine = engine
+        self.settings = settings
+        self.dir = settings.var_dir / "sweeps"  # each sweep's final table and downloads
         self.dir.mkdir(parents=True, exist_ok=True)
         self._lock = threading.RLock()
-        self._stop = threading.Event()
+        with store.db() as db:
+            rows = db.execute("SELECT * FROM sweeps ORDER BY created, rowid").fetchall()
         self._sweeps: dict[str, Sweep] = {}
-        for path in sorted(self.dir.glob("*/sweep.json")):
-            try:
-                sweep = Sweep.from_json(path.read_text())
-            except (OSError, ValueError, TypeError) as e:
-                log.warning("skipping sweep file %s: %s", path, e)
-                continue
+        for row in rows:
+            sweep = sweep_from_row(row)
             self._sweeps[sweep.id] = sweep
-        self._thread = threading.Thread(target=self._loop, name="sedlab-sweeps", daemon=True)
-
-    # life cycle
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=5)
+        runner.each_round(self.advance)
 
     # requests
     def submit(self, owner: str, req: SweepRequest) -> tuple[Sweep | None, list[FieldError]]:
         errors = self._limits(owner, req)
         if errors:
             return None, errors
-        s = self.lab.settings
+        s = self.settings
         top = max(req.ranks)
         scenes, steps, walls = {}, {}, []
         for mode in req.modes:
@@ -256,7 +291,7 @@ class SweepManager:
                     oversubscribe=req.oversubscribe,
                     wall_seconds=req.wall_seconds,
                 )
-                accepted, errs = check_request(run_req, self.lab.engine, s)
+                accepted, errs = check_request(run_req, self.engine, s)
                 if accepted is None:
                     errors += [
                         FieldError(field=e.field, message=f"{where}: {e.message}") for e in errs
@@ -327,10 +362,10 @@ class SweepManager:
             sweep = self._sweeps[sweep_id]
             if sweep.done:
                 return
-            self._finish(sweep, "cancelled", f"cancelled by {who}")
+            self._finish(sweep, SweepStatus.CANCELLED, f"cancelled by {who}")
             current = self._current(sweep)
             if current is not None:
-                self.lab.runner.cancel(current, who)
+                self.runner.cancel(current, who)
 
     def table(self, sweep: Sweep) -> Table:
         """The table so far (every finished run), or the one kept when the sweep ended."""
@@ -338,7 +373,7 @@ class SweepManager:
         if sweep.done and kept.exists():
             return table_from_dict(json.loads(kept.read_text()))
         return build_table(
-            samples_of(self.lab, sweep), sweep.cores, sweep.request.get("box", "fixed")
+            samples_of(self.store, sweep), sweep.cores, sweep.request.get("box", "fixed")
         )
 
     def file(self, sweep: Sweep, name: str) -> Path:
@@ -358,16 +393,13 @@ class SweepManager:
             Path(tmp).unlink(missing_ok=True)
         return dest
 
-    # the loop
-    def _loop(self) -> None:
-        while not self._stop.wait(TICK_SECONDS):
-            try:
-                with self._lock:
-                    for sweep in list(self._sweeps.values()):
-                        if not sweep.done:
-                            self._advance(sweep)
-            except Exception:  # the store was busy, say: try again next tick
-                log.exception("sweep round failed")
+    # the rounds
+    def advance(self) -> None:
+        """Queue the next run of each sweep whose current run has ended."""
+        with self._lock:
+            for sweep in list(self._sweeps.values()):
+                if not sweep.done:
+                    self._advance(sweep)
 
     def _current(self, sweep: Sweep) -> str | None:
         return sweep.points[sweep.next - 1].run_id if sweep.next > 0 else None
@@ -376,7 +408,7 @@ class SweepManager:
         """Queue the next point once the current one has ended; call with the lock held."""
         current = self._current(sweep)
         if current is not None:
-            run = self.lab.store.get(current)
+            run = self.store.get(current)
             if run is not None and not run.status.finished:
                 return
             pt = sweep.points[sweep.next - 1]
@@ -386,7 +418,7 @@ class SweepManager:
                 sweep.failures += 1
         if sweep.next >= len(sweep.points):
             failed = sweep.failures
-            status = "failed" if failed == len(sweep.points) else "succeeded"
+            status = SweepStatus.FAILED if failed == len(sweep.points) else SweepStatus.SUCCEEDED
             message = f"{len(sweep.points) - failed} of {len(sweep.points)} runs timed"
             self._finish(sweep, status, message)
             return
@@ -404,20 +436,21 @@ class SweepManager:
             scene=sweep.scenes[f"{pt.mode}/{pt.grains}"],
             created=time.time(),
             steps=sweep.steps[f"{pt.mode}/{pt.grains}"],
+            sweep_id=sweep.id,
         )
         if before := machine_load.snapshot():
             pt.machine = {"before": before.to_dict()}
-        self.lab.store.add(run)
+        self.store.add(run)
         pt.run_id = run.id
         sweep.next += 1
         sweep.message = f"{sweep.next - 1} of {len(sweep.points)} runs done"
         self._save(sweep)
-        self.lab.runner.wake()
+        self.runner.wake()
 
-    def _finish(self, sweep: Sweep, status: str, message: str) -> None:
+    def _finish(self, sweep: Sweep, status: SweepStatus, message: str) -> None:
         sweep.status, sweep.message, sweep.finished = status, message, time.time()
         table = build_table(
-            samples_of(self.lab, sweep), sweep.cores, sweep.request.get("box", "fixed")
+            samples_of(self.store, sweep), sweep.cores, sweep.request.get("box", "fixed")
         )
         folder = self.dir / sweep.id
         folder.mkdir(parents=True, exist_ok=True)
@@ -425,9 +458,8 @@ class SweepManager:
         self._save(sweep)
 
     def _save(self, sweep: Sweep) -> None:
-        folder = self.dir / sweep.id
-        folder.mkdir(parents=True, exist_ok=True)
-        _atomic_write(folder / "sweep.json", sweep.to_json())
+        with self.store.db() as db:
+            save_sweep(db, sweep)
 
 
 def _note(sweep: Sweep) -> str:

@@ -5,16 +5,16 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Request
+from fastapi import APIRouter, HTTPException, Path, Request
 from pydantic import BaseModel, ConfigDict, Field
 
 from server import roster
 from server.accounts import AccountError
 from server.auth import Instructor, audit, teaches
-from server.lab import Lab, get_lab
+from server.deps import LabDep
+from server.lab import Lab
 
 router = APIRouter(prefix="/api", tags=["courses"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 CourseId = Annotated[str, Path(pattern=r"^[a-z0-9][a-z0-9-]{0,39}$", description="course id")]
 
 

@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import asyncio
-from typing import Annotated
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter
 from fastapi.responses import JSONResponse
 
+from server.deps import LabDep
 from server.engine import EngineUnavailable
 from server.errors import responses
-from server.lab import Lab, get_lab
+from server.lab import Lab
 from server.models import ReadyOut
 from server.storage import below_floor, describe
 
 router = APIRouter(prefix="/health", tags=["health"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 
 
 @router.get("/live")

@@ -2,32 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import JSONResponse, RedirectResponse, Response
 
 from server.accounts import Identity
 from server.auth import Instructor, address, audit, new_session, secure, teaches
+from server.deps import LabDep, LtiDep, ReportsDep
 from server.errors import responses
-from server.lab import Lab, get_lab
-from server.lti import Lti, LtiNotLinked, LtiRefused
-from server.routes.reports import ReportsDep
+from server.lab import Lab
+from server.lti import LtiNotLinked, LtiRefused
 
 router = APIRouter(tags=["lti"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 STATE_COOKIE = "sedlab_lti_state"
-
-
-def get_lti(request: Request, lab: LabDep) -> Lti:
-    lti = getattr(request.app.state, "lti", None)
-    if lti is None:
-        lti = Lti(lab.settings.lti_platforms, lab.accounts, lab.settings.var_dir)
-        request.app.state.lti = lti
-    return lti
-
-
-LtiDep = Annotated[Lti, Depends(get_lti)]
 
 
 def _base(request: Request, lab: Lab) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
+from fastapi import APIRouter, HTTPException, Path, Query, Request
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from pydantic import BaseModel, Field
 
@@ -15,14 +15,14 @@ from grading.gradebook import to_json
 from grading.handin import check_draft
 from grading.printable import html_page, pdf
 from server.auth import Caller, Instructor, audit
+from server.deps import LabDep, ReportsDep, get_lab, get_sweeps
 from server.errors import file_responses
 from server.handin import HandInRefused, evidence, fill_sweeps, printables
-from server.lab import Lab, get_lab
+from server.lab import Lab
 from server.reports import ReportRefused, Reports, bundle_from_json, bundle_from_zip
 from server.sweeps import SweepManager
 
 router = APIRouter(prefix="/api", tags=["reports"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 ReportId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="report id")]
 # the bodies that carry a whole bundle get settings.max_report_bytes, not max_body_bytes
 BIG_BODIES = (
@@ -35,17 +35,6 @@ BIG_BODIES = (
 FEEDBACK_CSP = (
     "default-src 'none'; style-src 'unsafe-inline'; img-src data:; frame-ancestors 'none'"
 )
-
-
-def get_reports(request: Request, lab: LabDep) -> Reports:
-    reports = getattr(request.app.state, "reports", None)
-    if reports is None:
-        reports = Reports(lab.settings.var_dir / "reports", lab.store, lab.settings.runs_dir)
-        request.app.state.reports = reports
-    return reports
-
-
-ReportsDep = Annotated[Reports, Depends(get_reports)]
 
 
 class GradeRequest(BaseModel):
@@ -87,10 +76,7 @@ async def _read_body(request: Request) -> tuple[dict[str, Any], dict[str, bytes]
 
 
 def _sweeps(request: Request) -> SweepManager:
-    manager = getattr(request.app.state, "sweeps", None)
-    if manager is None:
-        raise HTTPException(503, "the sweeps are not started")
-    return manager
+    return get_sweeps(get_lab(request))
 
 
 async def _completed(

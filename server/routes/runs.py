@@ -9,10 +9,11 @@ import uuid
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
+from fastapi import APIRouter, HTTPException, Path, Query, Request
 from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
 
 from server.auth import Caller, Instructor, audit
+from server.deps import LabDep, RoomForRuns, UploadsDep
 from server.errors import field_errors_response, file_responses
 from server.exports import (
     DOWNLOADS,
@@ -22,14 +23,12 @@ from server.exports import (
     read_frames,
     trajectory_data,
 )
-from server.lab import Lab, RoomForRuns, get_lab
+from server.lab import Lab
 from server.models import RunOut, RunRequest, RunStatus
-from server.routes.uploads import UploadsDep
 from server.store import Run
 from server.validation import check_request
 
 router = APIRouter(prefix="/api", tags=["runs"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 RunId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="run id")]
 EVENT_POLL_SECONDS = 0.3
 

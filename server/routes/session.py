@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import secrets
 import time
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import APIRouter, Depends, HTTPException, Request, Response
+from fastapi import APIRouter, HTTPException, Request, Response
 
 from server.accounts import AccountError, Identity, check_login
 from server.auth import (
@@ -19,11 +19,11 @@ from server.auth import (
     new_session,
     secure,
 )
-from server.lab import Lab, get_lab
+from server.deps import LabDep
+from server.lab import Lab
 from server.models import CodeClaim, SessionOut, SignIn, SignUp
 
 router = APIRouter(prefix="/api", tags=["session"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 REFUSED = "no such sign-in: the course, login or password (or code) is wrong"
 
 

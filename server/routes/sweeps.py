@@ -2,42 +2,19 @@
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, FastAPI, HTTPException, Path, Request
+from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.responses import FileResponse, JSONResponse
 
 from server.auth import Caller, audit
+from server.deps import LabDep, RoomForRuns, UploadsDep
+from server.deps import SweepsDep as Sweeps
 from server.errors import field_errors_response, file_responses
-from server.lab import Lab, RoomForRuns, get_lab
-from server.routes.uploads import UploadsDep
 from server.sweeps import SWEEP_FILES, Sweep, SweepManager, SweepRequest
 
-
-@asynccontextmanager
-async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Inside the app's own lifespan: the sweeps stop queueing before the runner stops."""
-    manager = SweepManager(app.state.lab)
-    app.state.sweeps = manager
-    manager.start()
-    try:
-        yield
-    finally:
-        manager.stop()
-
-
-router = APIRouter(prefix="/api", tags=["sweeps"], lifespan=lifespan)
+router = APIRouter(prefix="/api", tags=["sweeps"])
 SweepId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="sweep id")]
-
-
-def get_sweeps(request: Request) -> SweepManager:
-    return request.app.state.sweeps
-
-
-Sweeps = Annotated[SweepManager, Depends(get_sweeps)]
-LabDep = Annotated[Lab, Depends(get_lab)]
 
 
 def sweep_out(manager: SweepManager, sweep: Sweep, with_table: bool = True) -> dict[str, Any]:
@@ -47,7 +24,7 @@ def sweep_out(manager: SweepManager, sweep: Sweep, with_table: bool = True) -> d
         "id": sweep.id,
         "owner": sweep.owner,
         "label": sweep.label,
-        "status": sweep.status,
+        "status": sweep.status.value,
         "message": sweep.message,
         "created": sweep.created,
         "finished": sweep.finished,
@@ -123,7 +100,7 @@ def cancel_sweep(
 ) -> dict[str, Any]:
     sweep = owned(manager, who, sweep_id)
     if sweep.done:
-        raise HTTPException(409, f"sweep {sweep_id} has already ended ({sweep.status})")
+        raise HTTPException(409, f"sweep {sweep_id} has already ended ({sweep.status.value})")
     manager.cancel(sweep_id, who.login)
     if sweep.owner != who.owner:  # an instructor stopping a student's sweep
         audit(lab, request, who, "sweep cancelled", f"{sweep_id} of {sweep.owner}")

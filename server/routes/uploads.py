@@ -4,30 +4,17 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, HTTPException, Path, Request
+from fastapi import APIRouter, HTTPException, Path, Request
 from fastapi.responses import FileResponse
 
 from server.auth import Caller
+from server.deps import UploadsDep
 from server.errors import file_responses, responses
-from server.lab import Lab, get_lab
 from server.uploads import NAME, NAME_RULE, UploadRefused, Uploads
 
 router = APIRouter(prefix="/api", tags=["uploads"])
-LabDep = Annotated[Lab, Depends(get_lab)]
 UPLOADS = "/api/uploads"  # its body gets settings.max_upload_bytes
 Name = Annotated[str, Path(max_length=64, pattern=NAME.pattern, description=NAME_RULE)]
-
-
-def get_uploads(request: Request, lab: LabDep) -> Uploads:
-    uploads = getattr(request.app.state, "uploads", None)
-    if uploads is None:
-        s = lab.settings
-        uploads = Uploads(s.var_dir / "uploads", s.max_upload_bytes, s.max_uploads, s.sedsim)
-        request.app.state.uploads = uploads
-    return uploads
-
-
-UploadsDep = Annotated[Uploads, Depends(get_uploads)]
 
 
 UPLOAD_BODY = {

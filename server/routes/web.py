@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import APIRouter, Depends, HTTPException
+from fastapi import APIRouter, HTTPException
 from fastapi.responses import FileResponse, JSONResponse
 
-from server.lab import Lab, get_lab
+from server.deps import LabDep
 
 router = APIRouter(include_in_schema=False)
-LabDep = Annotated[Lab, Depends(get_lab)]
 
 
 @router.get("/", response_model=None)

@@ -9,8 +9,14 @@ from pathlib import Path
 
 import pytest
 
+from server.db import open_db
 from server.models import RunStatus
 from server.store import Run, Store
+
+
+def open_store(path: Path) -> Store:
+    open_db(path)
+    return Store(path)
 
 
 def run(i: int, owner: str = "ana", status: RunStatus = RunStatus.QUEUED) -> Run:
@@ -29,7 +35,7 @@ def run(i: int, owner: str = "ana", status: RunStatus = RunStatus.QUEUED) -> Run
 
 
 def test_wal_and_round_trip(tmp_path: Path) -> None:
-    store = Store(tmp_path / "db.sqlite3")
+    store = open_store(tmp_path / "db.sqlite3")
     with sqlite3.connect(tmp_path / "db.sqlite3") as db:
         assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     store.add(run(1))
@@ -42,7 +48,7 @@ def test_wal_and_round_trip(tmp_path: Path) -> None:
 
 
 def test_lists_oldest_first_by_owner_and_state(tmp_path: Path) -> None:
-    store = Store(tmp_path / "db.sqlite3")
+    store = open_store(tmp_path / "db.sqlite3")
     for i, owner in enumerate(["ana", "ben", "ana"]):
         store.add(run(i, owner))
     assert [r.id for r in store.list(owner="ana")] == [run(0).id, run(2).id]
@@ -51,7 +57,7 @@ def test_lists_oldest_first_by_owner_and_state(tmp_path: Path) -> None:
 
 
 def test_cap_holds_under_concurrent_inserts(tmp_path: Path) -> None:
-    store = Store(tmp_path / "db.sqlite3")
+    store = open_store(tmp_path / "db.sqlite3")
     results: list[bool] = []
     threads = [
         threading.Thread(target=lambda i=i: results.append(store.add_if_under_cap(run(i), 3)))
@@ -70,7 +76,7 @@ def test_cap_holds_under_concurrent_inserts(tmp_path: Path) -> None:
 def test_created_follows_the_order_runs_became_visible(tmp_path: Path) -> None:
     """The queue runs oldest first by `created`: a run stamped before another but inserted after
     it must not count as older (the runner may already have started the other)."""
-    store = Store(tmp_path / "db.sqlite3")
+    store = open_store(tmp_path / "db.sqlite3")
     stale = [run(i, owner=f"s{i}") for i in range(16)]
     for i, r in enumerate(stale):
         r.created = 1000.0 - i  # stamped in the reverse of any insertion order
@@ -89,7 +95,7 @@ def test_created_follows_the_order_runs_became_visible(tmp_path: Path) -> None:
 def test_a_refused_write_is_kept_shown_and_written_later(tmp_path: Path) -> None:
     """A full disk refuses the run's end: reads show it at once, the cap and the queue count it
     as ended, a conditional update judges by it, and the write lands once the disk takes it."""
-    store = Store(tmp_path / "db.sqlite3")
+    store = open_store(tmp_path / "db.sqlite3")
     store.add(run(1, status=RunStatus.RUNNING))
     store.add(run(2, status=RunStatus.QUEUED))
     real = store._write

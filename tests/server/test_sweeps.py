@@ -59,6 +59,7 @@ def test_small_sweep_end_to_end(lab: Lab) -> None:
     runs = lab.client.get("/api/runs", headers=who).json()
     assert len(runs) == 8 and all(r["status"] == "succeeded" for r in runs)
     assert sorted(r["ranks"] for r in runs) == [1, 1, 1, 1, 2, 2, 2, 2]
+    assert {r["sweep_id"] for r in runs} == {sweep["id"]}  # the page keeps them off the history
     # downloads
     files = sweep["links"]["files"]
     got = lab.client.get(files["table.csv"], headers=who)
