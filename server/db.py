@@ -1,4 +1,4 @@
-"""The lab's one SQLite file (var/sedlab.sqlite3): runs, sweeps, reports and accounts.
+"""The lab's one SQLite file (var/sedlab.sqlite3): runs, sweeps, reports, uploads and accounts.
 
 open_db is the one schema step, run once at start by the composition root (server/lab.py): every
 part's tables made, the columns added since given to an older file, and what an older lab kept
@@ -12,11 +12,11 @@ import json
 import logging
 from pathlib import Path
 
-from server import accounts, reports, store, sweeps
+from server import accounts, reports, store, sweeps, uploads
 from server.store import connect
 
 log = logging.getLogger("sedlab.db")
-SCHEMAS = (store.SCHEMA, sweeps.SCHEMA, reports.SCHEMA, accounts.SCHEMA)
+SCHEMAS = (store.SCHEMA, sweeps.SCHEMA, reports.SCHEMA, uploads.SCHEMA, accounts.SCHEMA)
 OLD_REPORTS = Path("reports") / "reports.sqlite3"
 OLD_SWEEPS = "sweeps/*/sweep.json"
 REPORT_TABLES = ("reports", "versions", "overrides", "grades")

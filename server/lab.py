@@ -88,7 +88,9 @@ class Lab:
             checks=Checks(s.check_concurrency, s.check_cap_per_student),
             sweeps=SweepManager(store, runner, engine, settings),
             reports=Reports(s.var_dir / "reports", store, s.runs_dir),
-            uploads=Uploads(s.var_dir / "uploads", s.max_upload_bytes, s.max_uploads, s.sedsim),
+            uploads=Uploads(
+                s.var_dir / "uploads", store, s.max_upload_bytes, s.max_uploads, s.sedsim
+            ),
             instructor_token=settings.resolved_instructor_token(),
         )
 

@@ -1,7 +1,8 @@
 """Each caller's upload area for profile tables: var/uploads/<course>/<login>/<name>.csv.
 
 A scene names a table only by such a name; the service reads the caller's own file and hands the
-engine its numbers inline, so the engine never opens a path a request chose.
+engine its numbers inline, so the engine never opens a path a request chose. Each table's row
+count is kept in the lab's SQLite file when it is saved, so a listing starts no engine.
 """
 
 from __future__ import annotations
@@ -16,9 +17,16 @@ from sedlab.engine import SEDSIM
 from sedlab.profiles import ProfileError, read_profile
 from server.accounts import Identity
 from server.models import FieldError
+from server.store import Store
 
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,59}\.csv$")
 NAME_RULE = "a file name ending in .csv: 1 to 64 letters, digits and . _ - , no '/'"
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS uploads (
+    path TEXT PRIMARY KEY, rows INTEGER NOT NULL, bytes INTEGER NOT NULL, mtime REAL NOT NULL
+);
+"""
 
 
 class UploadRefused(ValueError):
@@ -26,8 +34,11 @@ class UploadRefused(ValueError):
 
 
 class Uploads:
-    def __init__(self, root: Path, max_bytes: int, max_files: int, sedsim: Path = SEDSIM) -> None:
+    def __init__(
+        self, root: Path, store: Store, max_bytes: int, max_files: int, sedsim: Path = SEDSIM
+    ) -> None:
         self.root = root.resolve()
+        self.store = store  # its file keeps each table's row count (the uploads table)
         self.sedsim = sedsim  # the engine reads every table (sedlab/profiles.py)
         self.max_bytes = max_bytes
         self.max_files = max_files
@@ -72,17 +83,41 @@ class Uploads:
                 f"m/s): {str(e).replace(partial.name, name)}"
             ) from e
         partial.replace(target)
-        return self._entry(target, len(rows))
+        return self._entry(target, {}, len(rows))
 
-    def _entry(self, path: Path, rows: int | None = None) -> dict[str, Any]:
+    def _key(self, path: Path) -> str:
+        return path.relative_to(self.root).as_posix()
+
+    def _entry(
+        self, path: Path, counted: dict[str, Any], rows: int | None = None
+    ) -> dict[str, Any]:
+        """The table's listing; its row count as kept at save time (`counted`, by key), or,
+        for a table an older lab saved or one changed on disk since, counted now and kept."""
         st = path.stat()
-        if rows is None:
-            rows = len(read_profile(path, self.sedsim))
+        key = self._key(path)
+        kept = counted.get(key)
+        if rows is None and kept and (kept["bytes"], kept["mtime"]) == (st.st_size, st.st_mtime):
+            rows = kept["rows"]
+        if rows is None or kept is None or kept["rows"] != rows:
+            rows = len(read_profile(path, self.sedsim)) if rows is None else rows
+            with self.store.db() as db:
+                db.execute(
+                    "INSERT OR REPLACE INTO uploads (path, rows, bytes, mtime) VALUES (?, ?, ?, ?)",
+                    (key, rows, st.st_size, st.st_mtime),
+                )
         return {"name": path.name, "bytes": st.st_size, "rows": rows, "created": st.st_mtime}
 
     def list(self, who: Identity) -> list[dict[str, Any]]:
         area = self.area(who)
-        return [self._entry(p) for p in sorted(area.iterdir()) if NAME.match(p.name)]
+        prefix = self._key(area) + "/"
+        with self.store.db() as db:
+            counted = {
+                r["path"]: dict(r)
+                for r in db.execute(
+                    "SELECT * FROM uploads WHERE substr(path, 1, ?) = ?", (len(prefix), prefix)
+                )
+            }
+        return [self._entry(p, counted) for p in sorted(area.iterdir()) if NAME.match(p.name)]
 
     def path(self, who: Identity, name: str) -> Path | None:
         path = self._file(who, name)
@@ -93,6 +128,8 @@ class Uploads:
         if path is None:
             return False
         path.unlink()
+        with self.store.db() as db:
+            db.execute("DELETE FROM uploads WHERE path = ?", (self._key(path),))
         return True
 
     def resolve(

@@ -124,6 +124,20 @@ def test_upload_then_name_it_in_a_scene(lab: Lab) -> None:
     assert lab.client.get("/api/uploads", headers=ana).json() == []
 
 
+def test_listing_reads_row_counts_kept_at_save_time(lab: Lab) -> None:
+    ana = lab.student("ana")
+    assert upload(lab, ana, "river.csv").status_code == 201
+    uploads = lab.app.state.lab.uploads
+    # a table an older lab saved (no count kept): counted once by the engine, then kept
+    older = uploads.root / "lab" / "ana" / "old.csv"
+    older.write_text(PROFILE + "0.2,0.6\n")
+    listed = {u["name"]: u["rows"] for u in lab.client.get("/api/uploads", headers=ana).json()}
+    assert listed == {"old.csv": 4, "river.csv": 3}
+    uploads.sedsim = Path("/bin/false")  # an engine started now would fail the listing
+    listed = {u["name"]: u["rows"] for u in lab.client.get("/api/uploads", headers=ana).json()}
+    assert listed == {"old.csv": 4, "river.csv": 3}
+
+
 @pytest.mark.parametrize(
     ("name", "text", "says"),
     [
