@@ -9,7 +9,6 @@ import { SweepPanel } from "./sweep.js";
 
 const $ = (id) => document.getElementById(id);
 const POLL_MS = 700;
-const SWEEP_RUN = /^sweep [0-9a-f]{8}: /; // runs a sweep queued: shown in its table, not the history
 const FINISHED = new Set(["succeeded", "failed", "cancelled", "timed_out", "lost"]);
 const STATUS_WORDS = {
   queued: "waiting for a free core",
@@ -662,7 +661,8 @@ function offerFixes(run) {
 
 async function refreshHistory() {
   try {
-    state.runs = (await api("/api/runs")).filter((r) => !SWEEP_RUN.test(r.label)).reverse();
+    // runs a sweep queued (sweep_id set) are shown in its table, not the history
+    state.runs = (await api("/api/runs")).filter((r) => !r.sweep_id).reverse();
   } catch {
     return;
   }
