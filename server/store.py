@@ -7,7 +7,7 @@ import logging
 import sqlite3
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -164,10 +164,13 @@ class Store:
             db.execute("INSERT OR REPLACE INTO probe (id, at) VALUES (1, ?)", (time.time(),))
 
     # runs
-    def add(self, run: Run) -> None:
+    def add(self, run: Run, also: Callable[[sqlite3.Connection], None] | None = None) -> None:
+        """Insert the run; `also` writes more in the same transaction (its sweep's row)."""
         with self.db() as db:
             db.execute("BEGIN IMMEDIATE")
             _insert(db, run)
+            if also is not None:
+                also(db)
             db.execute("COMMIT")
 
     def add_if_under_cap(self, run: Run, cap: int) -> bool:

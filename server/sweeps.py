@@ -440,11 +440,17 @@ class SweepManager:
         )
         if before := machine_load.snapshot():
             pt.machine = {"before": before.to_dict()}
-        self.store.add(run)
+        # the run and the sweep's step to it in one transaction: a crash between them would
+        # queue the point twice on restart; a write refused leaves the sweep where it was
+        kept = pt.run_id, sweep.next, sweep.message
         pt.run_id = run.id
         sweep.next += 1
         sweep.message = f"{sweep.next - 1} of {len(sweep.points)} runs done"
-        self._save(sweep)
+        try:
+            self.store.add(run, also=lambda db: save_sweep(db, sweep))
+        except Exception:
+            pt.run_id, sweep.next, sweep.message = kept
+            raise
         self.runner.wake()
 
     def _finish(self, sweep: Sweep, status: SweepStatus, message: str) -> None:

@@ -123,3 +123,20 @@ def test_a_refused_write_is_kept_shown_and_written_later(tmp_path: Path) -> None
         row = db.execute("SELECT status, exit_code FROM runs WHERE id = ?", (run(1).id,))
         assert row.fetchone() == ("failed", 4)
     assert store.add_if_under_cap(run(3), cap=2)
+
+
+def test_add_writes_what_goes_with_the_run_in_its_transaction(tmp_path: Path) -> None:
+    """A sweep's step to its next run is written with the run, or neither is."""
+    store = open_store(tmp_path / "db.sqlite3")
+
+    def refused(db: sqlite3.Connection) -> None:
+        db.execute("INSERT INTO probe (id, at) VALUES (1, 0)")
+        raise sqlite3.OperationalError("disk I/O error")
+
+    with pytest.raises(sqlite3.OperationalError):
+        store.add(run(1), also=refused)
+    assert store.get(run(1).id) is None
+    store.add(run(2), also=lambda db: db.execute("INSERT INTO probe (id, at) VALUES (2, 0)"))
+    assert store.get(run(2).id) is not None
+    with store.db() as db:
+        assert [r["id"] for r in db.execute("SELECT id FROM probe")] == [2]
