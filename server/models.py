@@ -158,3 +158,29 @@ class RunOut(BaseModel):
         "start_estimate (epoch s), started, nodes",
     )
     links: dict[str, Any]
+
+
+class ReviewDecision(BaseModel):
+    """The instructor's decision on a held report: accept the grader's scores, edit one
+    criterion's score (with a comment the student reads), or keep it held."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    decision: str = Field(pattern=r"^(accept|edit|keep)$", description="accept, edit or keep")
+    criterion: str | None = Field(
+        default=None, min_length=1, max_length=20, description="for edit: the criterion id"
+    )
+    score: int | None = Field(default=None, ge=1, le=5, description="for edit: 1 to 5 points")
+    comment: str = Field(min_length=3, max_length=2000, description="why; kept in the audit log")
+
+
+class ReleaseOut(BaseModel):
+    """One release of a course's grades: who, when, and each report version it recorded."""
+
+    id: int
+    course: str
+    by: str
+    created: float
+    released: int = Field(description="reports whose scores went out")
+    held: int = Field(description="graded reports kept back (needing review)")
+    reports: list[dict[str, Any]]

@@ -293,6 +293,7 @@ class Reports:
             )
             (g,) = grade_items(items[:1], cat, verify_sample)
             g.student.setdefault("login", r["owner"])
+            g.report_id = r["id"]  # what a release names and the LMS files match
             overrides = [
                 Override(
                     g.student.get("id") or g.student.get("name", ""),

@@ -12,7 +12,7 @@ from server.auth import Instructor, address, audit, new_session, secure, teaches
 from server.errors import responses
 from server.lab import Lab, get_lab
 from server.lti import Lti, LtiNotLinked, LtiRefused
-from server.routes.reports import ReportsDep
+from server.routes.reports import ReleasesDep, ReportsDep
 
 router = APIRouter(tags=["lti"])
 LabDep = Annotated[Lab, Depends(get_lab)]
@@ -110,15 +110,22 @@ def sync_roster(course: str, who: Instructor, request: Request, lab: LabDep, lti
 
 @router.post("/api/courses/{course}/scores", tags=["courses"], responses=responses(502))
 def post_scores(
-    course: str, who: Instructor, request: Request, lab: LabDep, lti: LtiDep, reports: ReportsDep
+    course: str,
+    who: Instructor,
+    request: Request,
+    lab: LabDep,
+    lti: LtiDep,
+    reports: ReportsDep,
+    releases: ReleasesDep,
 ) -> Any:
-    """Release the course's grades to the LMS gradebook (Assignment and Grade Services)."""
+    """Post the course's released grades to the LMS gradebook (Assignment and Grade Services);
+    held and unreleased ones are never posted."""
     teaches(who, course)
     grades = []
     for r in reports.list(course=course):
         g = r["grade"]
         user = lab.accounts.user(course, r["owner"].split("/", 1)[1])
-        if g is None or g.get("error") or not g.get("criteria") or not user or not user["lti_sub"]:
+        if releases.state(r)["state"] != "released" or not user or not user["lti_sub"]:
             continue
         grades.append({**g, "sub": user["lti_sub"], "total": g.get("total") or 0})
     try:
@@ -127,5 +134,11 @@ def post_scores(
         raise HTTPException(409, str(e)) from e
     except LtiRefused as e:  # the LMS failed or refused the lab
         raise HTTPException(502, str(e)) from e
-    audit(lab, request, who, "grades released to LMS", f"{course}: {done['scores_posted']} scores")
+    audit(
+        lab,
+        request,
+        who,
+        "grades released to LMS",
+        f"{course}: {done['scores_posted']} scores of {done['students']} released report(s)",
+    )
     return done

@@ -6,19 +6,28 @@ import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, PlainTextResponse, Response
 from pydantic import BaseModel, Field
 
 from grading.bundle import Bundle, to_zip
+from grading.export import canvas_csv, moodle_csv, roster_rows
 from grading.grade import catalog, context
 from grading.gradebook import to_json
 from grading.handin import check_draft
 from grading.printable import html_page, pdf
-from server.auth import Caller, Instructor, audit
+from server.auth import Caller, Identity, Instructor, audit, teaches
 from server.errors import file_responses
 from server.handin import HandInRefused, evidence, fill_sweeps, printables
 from server.lab import Lab, get_lab
-from server.reports import ReportRefused, Reports, bundle_from_json, bundle_from_zip
+from server.models import ReleaseOut, ReviewDecision
+from server.releases import AWAITING, Releases, student_view
+from server.reports import (
+    ReportRefused,
+    Reports,
+    bundle_from_json,
+    bundle_from_zip,
+    grade_from_json,
+)
 from server.sweeps import SweepManager
 
 router = APIRouter(prefix="/api", tags=["reports"])
@@ -46,6 +55,18 @@ def get_reports(request: Request, lab: LabDep) -> Reports:
 
 
 ReportsDep = Annotated[Reports, Depends(get_reports)]
+
+
+def get_releases(request: Request, reports: ReportsDep) -> Releases:
+    releases = getattr(request.app.state, "releases", None)
+    if releases is None:
+        releases = Releases(reports)
+        request.app.state.releases = releases
+    return releases
+
+
+ReleasesDep = Annotated[Releases, Depends(get_releases)]
+CourseId = Annotated[str, Path(pattern=r"^[a-z0-9][a-z0-9-]{0,39}$", description="course id")]
 
 
 class GradeRequest(BaseModel):
@@ -246,10 +267,14 @@ async def export_bundle(request: Request, who: Caller, reports: ReportsDep) -> R
 
 
 @router.get("/reports")
-def list_reports(who: Caller, reports: ReportsDep) -> list[dict[str, Any]]:
-    """Your reports with every version (your course's for its instructor, all for the token)."""
+def list_reports(who: Caller, reports: ReportsDep, releases: ReleasesDep) -> list[dict[str, Any]]:
+    """Your reports with every version (your course's for its instructor, all for the token),
+    each with its release state; a student sees a grade only once it is released."""
     owner, course = who.scope()
-    return reports.list(owner=owner, course=course)
+    listed = reports.list(owner=owner, course=course)
+    if who.instructor:
+        return [{**r, "release": releases.state(r)} for r in listed]
+    return [student_view(r, releases.state(r)) for r in listed]
 
 
 def rubric_ids(exercise: str) -> list[str]:
@@ -296,11 +321,19 @@ def version(report_id: ReportId, version: int, who: Caller, reports: ReportsDep)
 
 
 @router.get("/reports/{report_id}/feedback", response_class=HTMLResponse)
-def feedback(report_id: ReportId, who: Caller, reports: ReportsDep) -> HTMLResponse:
+def feedback(
+    report_id: ReportId, who: Caller, reports: ReportsDep, releases: ReleasesDep
+) -> HTMLResponse:
     _owned(reports, who, report_id)
     page = reports.feedback(report_id)
     if page is None:
         raise HTTPException(404, f"report {report_id} has not been graded yet")
+    if not who.instructor:
+        (listed,) = reports.list(only=report_id)
+        if releases.state(listed)["state"] != "released":
+            raise HTTPException(
+                403, f"report {report_id}: {AWAITING}; your instructor has not released it yet"
+            )
     # the grader's page carries its own <style> and no script
     return HTMLResponse(page, headers={"Content-Security-Policy": FEEDBACK_CSP})
 
@@ -334,29 +367,228 @@ def override(
 ) -> dict[str, Any]:
     """Set a criterion's score with a reason; kept, shown on the feedback page and exported."""
     report = _owned(reports, who, report_id)
+    graded = _set_score(report, body.criterion, body.score, body.reason, who, request, lab, reports)
+    return {"report": report_id, "grade": graded}
+
+
+def _set_score(
+    report: dict[str, Any],
+    criterion: str,
+    score: int,
+    reason: str,
+    who: Identity,
+    request: Request,
+    lab: Lab,
+    reports: Reports,
+) -> dict[str, Any] | None:
+    """Override one criterion (checked against the report's rubric), audit it, regrade."""
+    report_id = report["id"]
     graded = reports.list(only=report_id)[0]["grade"]
     known = (
         [c["id"] for c in graded["criteria"]]
         if graded is not None and graded["criteria"]
         else rubric_ids(report["exercise"])
     )
-    if body.criterion not in known:
+    if criterion not in known:
         raise HTTPException(
             422,
-            f"no criterion {body.criterion!r} in this report's rubric; "
+            f"no criterion {criterion!r} in this report's rubric; "
             f"it has {', '.join(known) or 'none'}",
         )
-    reports.add_override(report_id, body.criterion, body.score, body.reason.strip(), who.login)
+    reports.add_override(report_id, criterion, score, reason.strip(), who.login)
     audit(
         lab,
         request,
         who,
         "override",
-        f"report {report_id} of {report['owner']}: {body.criterion} = {body.score} "
-        f"({body.reason.strip()})",
+        f"report {report_id} of {report['owner']}: {criterion} = {score} ({reason.strip()})",
     )
-    # regraded as it was last graded, so that its re-run checks are not dropped
+    return _regrade(reports, report_id)
+
+
+def _regrade(reports: Reports, report_id: str) -> dict[str, Any] | None:
+    """The report graded again as it was last graded, so that its re-run checks are kept."""
     grades, _, _ = reports.grade(
         only=report_id, verify_sample=reports.last_verify_sample(report_id)
     )
-    return {"report": report_id, "grade": to_json(grades[0]) if grades else None}
+    return to_json(grades[0]) if grades else None
+
+
+# review before release
+
+
+@router.get("/courses/{course}/review", tags=["instructor"])
+def review_queue(
+    course: CourseId, who: Instructor, reports: ReportsDep, releases: ReleasesDep
+) -> dict[str, Any]:
+    """The course's held reports to decide, every report's release state, and what a release
+    would send now."""
+    teaches(who, course)
+    listed = reports.list(course=course)
+    rows = [
+        {
+            "id": r["id"],
+            "owner": r["owner"],
+            "exercise": r["exercise"],
+            "versions": len(r["versions"]),
+            "grade": r["grade"],
+            "release": releases.state(r),
+            "decisions": releases.decisions(r["id"]),
+        }
+        for r in listed
+    ]
+    history = releases.history(course)
+    return {
+        "course": course,
+        "counts": releases.preview(listed),
+        "queue": [row for row in rows if row["release"]["state"] == "held"],
+        "reports": rows,
+        "last_release": history[0] if history else None,
+    }
+
+
+@router.post("/reports/{report_id}/review", status_code=201, tags=["instructor"])
+def review(
+    report_id: ReportId,
+    body: ReviewDecision,
+    who: Instructor,
+    request: Request,
+    lab: LabDep,
+    reports: ReportsDep,
+    releases: ReleasesDep,
+) -> dict[str, Any]:
+    """Decide a held report: accept the grader's scores, edit a criterion's score with a
+    comment, or keep it held. Each decision is kept with the report and in the audit log."""
+    report = _owned(reports, who, report_id)
+    (listed,) = reports.list(only=report_id)
+    g = listed["grade"]
+    if g is None or g.get("error"):
+        raise HTTPException(409, f"report {report_id} is not graded; grade the class first")
+    comment = body.comment.strip()
+    if body.decision == "edit":
+        if body.criterion is None or body.score is None:
+            raise HTTPException(
+                422, "decision edit needs criterion (a rubric id) and score (1 to 5 points)"
+            )
+        _set_score(report, body.criterion, body.score, comment, who, request, lab, reports)
+    elif body.decision == "accept":
+        state = releases.state(listed)
+        if state["state"] != "held":
+            raise HTTPException(
+                409, f"report {report_id} is not held ({state['words']}); nothing to accept"
+            )
+        # an integrity case holds every criterion; a figure waiting for a look holds its own
+        for c in g["criteria"]:
+            if g.get("held") or c.get("held"):
+                reason = f"the grader's score accepted on review: {comment}"
+                reports.add_override(report_id, c["id"], c["score"], reason, who.login)
+        _regrade(reports, report_id)
+    releases.decide(
+        report_id, g["version"], body.decision, comment, who.login, body.criterion, body.score
+    )
+    audit(
+        lab,
+        request,
+        who,
+        f"review: {body.decision}",
+        f"report {report_id} v{g['version']} of {report['owner']}: {comment}",
+    )
+    (after,) = reports.list(only=report_id)
+    return {"report": report_id, "grade": after["grade"], "release": releases.state(after)}
+
+
+@router.post(
+    "/courses/{course}/release", status_code=201, tags=["instructor"], response_model=ReleaseOut
+)
+def release(
+    course: CourseId,
+    who: Instructor,
+    request: Request,
+    lab: LabDep,
+    reports: ReportsDep,
+    releases: ReleasesDep,
+) -> dict[str, Any]:
+    """Release the course's grades: every graded report that nothing holds goes out (to the
+    LMS files, the LTI passback and its student); held ones stay back until the next release."""
+    teaches(who, course)
+    listed = reports.list(course=course)
+    counts = releases.preview(listed)
+    if counts["to_release"] + counts["already_released"] + counts["held"] == 0:
+        raise HTTPException(
+            409,
+            f"nothing graded in course {course!r} yet: grade it first (POST /api/reports/grade)",
+        )
+    done = releases.release(course, who.login, listed)
+    versions = ", ".join(
+        f"{r['id'][:8]} v{r['version']}{' (held)' if r['held'] else ''}" for r in done["reports"]
+    )
+    audit(
+        lab,
+        request,
+        who,
+        "grades released",
+        f"{course}: release {done['id']}, {done['released']} out, {done['held']} held: {versions}",
+    )
+    return done
+
+
+@router.get("/courses/{course}/releases", tags=["instructor"])
+def release_history(
+    course: CourseId, who: Instructor, releases: ReleasesDep
+) -> list[dict[str, Any]]:
+    teaches(who, course)
+    return releases.history(course)
+
+
+LmsFile = Annotated[
+    str,
+    Path(
+        pattern=r"^(canvas|canvas-feedback|moodle)\.csv$",
+        description="canvas.csv, canvas-feedback.csv or moodle.csv",
+    ),
+]
+
+
+@router.get(
+    "/courses/{course}/gradebook/{name}",
+    tags=["instructor"],
+    response_class=PlainTextResponse,
+    responses=file_responses("text/csv"),
+)
+def lms_gradebook(
+    course: CourseId,
+    name: LmsFile,
+    who: Instructor,
+    lab: LabDep,
+    reports: ReportsDep,
+    releases: ReleasesDep,
+    exercise: Annotated[str | None, Query(max_length=100, description="exercise id")] = None,
+) -> Response:
+    """A gradebook file the LMS imports (grading/export.py): identity from the course roster,
+    only released scores; held and unreleased ones blank."""
+    teaches(who, course)
+    graded = [r for r in reports.list(course=course) if r["grade"] is not None]
+    exercises = sorted({r["exercise"] for r in graded})
+    if exercise is None and len(exercises) > 1:
+        raise HTTPException(
+            422,
+            f"exercise: course {course!r} has grades for {', '.join(exercises)}; "
+            "name one with ?exercise=",
+        )
+    exercise = exercise or (exercises[0] if exercises else None)
+    if exercise not in exercises:
+        raise HTTPException(404, f"nothing graded in course {course!r} for {exercise or 'any'}")
+    graded = [r for r in graded if r["exercise"] == exercise]
+    roster = roster_rows(u for u in lab.accounts.roster(course) if u["role"] == "student")
+    item = (catalog().get(exercise) or {}).get("title") or exercise
+    grades = [grade_from_json(r["grade"]) for r in graded]
+    released = releases.released_ids(graded)
+    made = (canvas_csv if name.startswith("canvas") else moodle_csv)(grades, roster, released, item)
+    return Response(
+        made.feedback if name == "canvas-feedback.csv" else made.csv,
+        media_type="text/csv",
+        headers={
+            "Content-Disposition": f'attachment; filename="{course}-{exercise}-{name}"',
+            "X-Sedlab-Left-Out": str(len(made.problems)),
+        },
+    )

@@ -131,6 +131,9 @@ def test_submit_versions_grade_override(lab: Lab, tmp_path: Path) -> None:
     listed = lab.client.get("/api/reports", headers=TEACHER).json()
     assert listed[0]["overrides"][0]["reason"] == "figures shown in class"
     page = lab.client.get(f"/api/reports/{rid}/feedback", headers=ann)
+    assert page.status_code == 403 and "awaiting release" in page.json()["detail"]
+    assert lab.client.post("/api/courses/lab/release", headers=TEACHER).status_code == 201
+    page = lab.client.get(f"/api/reports/{rid}/feedback", headers=ann)
     assert page.status_code == 200 and "figures shown in class" in page.text
     book = lab.client.get("/api/reports/gradebook.csv", headers=TEACHER)
     assert book.status_code == 200 and "Total" in book.text.splitlines()[0]

@@ -20,6 +20,7 @@ from joserfc.jwk import RSAKey
 from server.app import create_app
 from tests.server.conftest import TEACHER, Lab, make_settings
 from tests.server.lti_platform import DROP, INSTRUCTOR, Platform
+from tests.server.test_releases import unread_png_draft
 
 
 @pytest.fixture(scope="module")
@@ -241,7 +242,9 @@ def test_roster_from_names_and_roles(lti_lab: Lab, platform: Platform) -> None:
 
 
 def test_scores_to_the_gradebook(lti_lab: Lab, platform: Platform) -> None:
+    """Only released scores are posted: nothing before the release, never a held report."""
     student = signed_in(lti_lab, platform)
+    held = signed_in(lti_lab, platform, sub="s-1002", name="Alan Turing")
     draft = {
         "student": {"id": "1001"},
         "exercise": "single-grain-study",
@@ -251,12 +254,22 @@ def test_scores_to_the_gradebook(lti_lab: Lab, platform: Platform) -> None:
     }
     r = lti_lab.client.post("/api/reports", json=draft, headers=student)
     assert r.status_code == 201, r.text
+    r = lti_lab.client.post("/api/reports", json=unread_png_draft(), headers=held)
+    assert r.status_code == 201, r.text
     teacher = signed_in(lti_lab, platform, sub="t-9", roles=[INSTRUCTOR])
     course = lti_lab.client.get("/api/session", headers=teacher).json()["course"]
     graded = lti_lab.client.post("/api/reports/grade", json={}, headers=teacher).json()
-    (g,) = graded["grades"]
+    g, waits = sorted(graded["grades"], key=lambda g: g["student"]["login"])
     assert g["student"]["login"] == "s-1001" and g["criteria"]
+    assert waits["student"]["login"] == "s-1002" and waits["total"] is None
     platform.lineitems.clear(), platform.scores.clear()
+    r = lti_lab.client.post(f"/api/courses/{course}/scores", headers=teacher)
+    assert r.json() == {"scores_posted": 0, "students": 0} and not platform.scores  # unreleased
+    released = lti_lab.client.post(f"/api/courses/{course}/release", headers=teacher)
+    assert released.status_code == 201 and (
+        released.json()["released"],
+        released.json()["held"],
+    ) == (1, 1)
     r = lti_lab.client.post(f"/api/courses/{course}/scores", headers=teacher)
     assert r.status_code == 200, r.text
     n = len(g["criteria"]) + 1
@@ -272,6 +285,7 @@ def test_scores_to_the_gradebook(lti_lab: Lab, platform: Platform) -> None:
     for c in g["criteria"]:
         (s,) = platform.scores[items[f"single-grain-study:{c['id']}"]["id"]]
         assert (s["scoreGiven"], s["scoreMaximum"]) == (c["score"], 5)
+    assert all(s["userId"] != "s-1002" for posted in platform.scores.values() for s in posted)
     # a second release adds scores to the same line items, makes none new
     lti_lab.client.post(f"/api/courses/{course}/scores", headers=teacher)
     assert len(platform.lineitems) == n and not platform.refused

@@ -1,0 +1,200 @@
+"""Releasing a course's grades: the instructor's decisions on held reports, and each release.
+
+A release records who released a course, when, and each graded report's version and the digest
+of its grade at that moment. A report is released while its latest grade is still the one a
+release recorded (same version, same digest) and nothing holds it; a new version or a regrade
+that changes anything makes it unreleased again until the next release. Only released grades
+go to the LMS files, to the LTI grade passback and to the student's own view.
+
+The tables live in the report store's SQLite file, made through its connection (Reports._db).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from typing import Any, Literal
+
+from server.reports import Reports
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS releases (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, course TEXT NOT NULL, by TEXT NOT NULL,
+    created REAL NOT NULL, released INTEGER NOT NULL, held INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS release_reports (
+    release_id INTEGER NOT NULL, report_id TEXT NOT NULL, version INTEGER NOT NULL,
+    digest TEXT NOT NULL, held INTEGER NOT NULL, PRIMARY KEY (release_id, report_id)
+);
+CREATE INDEX IF NOT EXISTS release_reports_report ON release_reports (report_id, release_id);
+CREATE TABLE IF NOT EXISTS review_decisions (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, report_id TEXT NOT NULL, version INTEGER NOT NULL,
+    decision TEXT NOT NULL, criterion TEXT, score INTEGER, comment TEXT NOT NULL,
+    by TEXT NOT NULL, created REAL NOT NULL
+);
+"""
+
+State = Literal["not graded", "held", "unreleased", "released"]
+AWAITING = "awaiting release"
+# what changes as the grade is stored, not what the grade says
+VOLATILE = ("graded", "version")
+
+
+def digest(grade: dict[str, Any]) -> str:
+    """A fingerprint of what a stored grade says (scores, evidence, holds), not when it was made."""
+    kept = {k: v for k, v in grade.items() if k not in VOLATILE}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()
+
+
+def hold_reasons(grade: dict[str, Any]) -> list[str]:
+    """Why a graded report's scores wait for the instructor (none when they may go out)."""
+    if grade.get("held"):
+        return ["integrity case: " + r for r in dict.fromkeys(grade.get("integrity") or [])]
+    return [
+        f"{c['id']} needs a human look: {'; '.join(c.get('review') or [])}"
+        for c in grade.get("criteria") or []
+        if c.get("held")
+    ]
+
+
+def _when(t: float) -> str:
+    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(t))
+
+
+class Releases:
+    def __init__(self, reports: Reports) -> None:
+        self.reports = reports
+        with reports._db() as db:
+            db.executescript(SCHEMA)
+
+    # the state of one report
+    def state(self, report: dict[str, Any]) -> dict[str, Any]:
+        """{"state", "words", "reasons", "release"}: where a listed report (Reports.list) stands."""
+        g = report.get("grade")
+        if g is None or g.get("error") or not g.get("criteria"):
+            why = g["error"] if g and g.get("error") else "no rubric scores" if g else "not yet"
+            return {"state": "not graded", "words": f"not graded ({why})", "reasons": []}
+        reasons = hold_reasons(g)
+        if reasons:
+            return {"state": "held", "words": "held: " + "; ".join(reasons), "reasons": reasons}
+        last = self._last_of(report["id"])
+        if last is None:
+            return {"state": "unreleased", "words": "graded, not released yet", "reasons": []}
+        if last["version"] == g["version"] and last["digest"] == digest(g) and not last["held"]:
+            return {
+                "state": "released",
+                "words": f"released {_when(last['created'])} by {last['by']}",
+                "reasons": [],
+                "release": last["release_id"],
+            }
+        since = (
+            f"version {g['version']} came in"
+            if last["version"] != g["version"]
+            else "it was regraded or its scores changed"
+        )
+        return {
+            "state": "unreleased",
+            "words": f"unreleased: {since} after the release of {_when(last['created'])}; "
+            "release again to send it",
+            "reasons": [],
+        }
+
+    def _last_of(self, report_id: str) -> dict[str, Any] | None:
+        with self.reports._db() as db:
+            row = db.execute(
+                "SELECT r.*, x.by, x.created FROM release_reports r "
+                "JOIN releases x ON x.id = r.release_id WHERE r.report_id = ? "
+                "ORDER BY r.release_id DESC LIMIT 1",
+                (report_id,),
+            ).fetchone()
+        return dict(row) if row else None
+
+    def released_ids(self, reports: list[dict[str, Any]]) -> set[str]:
+        """The ids of the listed reports whose current grade is released."""
+        return {r["id"] for r in reports if self.state(r)["state"] == "released"}
+
+    # the instructor's review and the release
+    def preview(self, reports: list[dict[str, Any]]) -> dict[str, Any]:
+        """What a release of these reports would send (new or changed, already out) and hold."""
+        states = [self.state(r)["state"] for r in reports]
+        return {
+            "to_release": states.count("unreleased"),
+            "already_released": states.count("released"),
+            "held": states.count("held"),
+            "not_graded": states.count("not graded"),
+        }
+
+    def release(self, course: str, by: str, reports: list[dict[str, Any]]) -> dict[str, Any]:
+        """Record the course's release: every graded report's version and grade, held or not."""
+        rows = []
+        for r in reports:
+            s = self.state(r)["state"]
+            if s != "not graded":
+                g = r["grade"]
+                rows.append((r["id"], g["version"], digest(g), int(s == "held")))
+        now = time.time()
+        out, held = sum(1 for row in rows if not row[3]), sum(1 for row in rows if row[3])
+        with self.reports._db() as db:
+            db.execute("BEGIN IMMEDIATE")
+            cur = db.execute(
+                "INSERT INTO releases (course, by, created, released, held) VALUES (?, ?, ?, ?, ?)",
+                (course, by, now, out, held),
+            )
+            rid = int(cur.lastrowid or 0)
+            db.executemany(
+                "INSERT INTO release_reports VALUES (?, ?, ?, ?, ?)",
+                [(rid, *row) for row in rows],
+            )
+            db.execute("COMMIT")
+        return {
+            "id": rid,
+            "course": course,
+            "by": by,
+            "created": now,
+            "released": out,
+            "held": held,
+            "reports": [{"id": i, "version": v, "held": bool(h)} for i, v, _, h in rows],
+        }
+
+    def history(self, course: str) -> list[dict[str, Any]]:
+        with self.reports._db() as db:
+            rows = db.execute(
+                "SELECT * FROM releases WHERE course = ? ORDER BY id DESC", (course,)
+            ).fetchall()
+        return [dict(r) for r in rows]
+
+    def decide(
+        self,
+        report_id: str,
+        version: int,
+        decision: str,
+        comment: str,
+        by: str,
+        criterion: str | None = None,
+        score: int | None = None,
+    ) -> None:
+        with self.reports._db() as db:
+            db.execute(
+                "INSERT INTO review_decisions (report_id, version, decision, criterion, score, "
+                "comment, by, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                (report_id, version, decision, criterion, score, comment, by, time.time()),
+            )
+
+    def decisions(self, report_id: str) -> list[dict[str, Any]]:
+        with self.reports._db() as db:
+            rows = db.execute(
+                "SELECT version, decision, criterion, score, comment, by, created "
+                "FROM review_decisions WHERE report_id = ? ORDER BY id",
+                (report_id,),
+            ).fetchall()
+        return [dict(r) for r in rows]
+
+
+def student_view(report: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:
+    """A student's own report: the grade only once released, else that it awaits release."""
+    g = report.get("grade")
+    if g is None or state["state"] == "released":
+        return {**report, "release": state}
+    waiting = {"version": g["version"], "graded": g["graded"], "state": AWAITING}
+    return {**report, "grade": waiting, "overrides": [], "release": {"state": AWAITING}}
