@@ -88,15 +88,15 @@ class Releases:
                 "reasons": [],
                 "release": last["release_id"],
             }
-        since = (
-            f"version {g['version']} came in"
-            if last["version"] != g["version"]
-            else "it was regraded or its scores changed"
-        )
+        if last["version"] != g["version"]:
+            since = f"version {g['version']} came in after the release of"
+        elif last["held"]:
+            since = "decided after the release of"
+        else:
+            since = "regraded, its scores changed, after the release of"
         return {
             "state": "unreleased",
-            "words": f"unreleased: {since} after the release of {_when(last['created'])}; "
-            "release again to send it",
+            "words": f"unreleased: {since} {_when(last['created'])}; release again to send it",
             "reasons": [],
         }
 

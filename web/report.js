@@ -506,9 +506,10 @@ async function listMine() {
     const versions = rep.versions.map((v) => el("a", { href: `/api/reports/${rep.id}/versions/${v.version}` },
       `v${v.version} (${new Date(v.created * 1000).toLocaleString()})`));
     const links = versions.flatMap((a, i) => (i ? [", ", a] : [a]));
-    const graded = rep.grade
-      ? el("a", { href: `/api/reports/${rep.id}/feedback` }, `feedback on v${rep.grade.version}`)
-      : "not graded yet";
+    const graded = !rep.grade ? "not graded yet"
+      : rep.grade.state === "awaiting release"
+        ? `v${rep.grade.version} graded, awaiting release by your instructor`
+        : el("a", { href: `/api/reports/${rep.id}/feedback` }, `feedback on v${rep.grade.version}`);
     return el("li", {}, `${rep.exercise}: ${rep.versions.length} version(s): `, ...links, "; ", graded);
   }));
 }
@@ -525,7 +526,7 @@ async function gradeAll(button) {
     const data = await r.json();
     const s = data.summary;
     say("#grade-status", `${s.graded} of ${s.submissions} report(s) graded.`);
-    await showGrades();
+    await refresh();
   });
 }
 
@@ -535,8 +536,12 @@ function scoreCell(g) {
     c.override_from !== null && c.override_from !== undefined
       ? el("span", { class: "warn" }, ` (overridden; the grader gave ${c.override_from}: ${c.override_reason})`)
       : null));
-  return el("td", {}, el("ul", {}, ...items), el("strong", {}, `Total ${g.total}`),
-    g.review.length ? el("p", { class: "warn" }, `Needs a human look: ${g.review.join("; ")}`) : null);
+  const waiting = g.held || g.criteria.some((c) => c.held);
+  return el("td", {}, el("ul", {}, ...items),
+    el("strong", {}, g.total === null ? "Total held" : `Total ${g.total}`),
+    !g.review.length ? null : waiting
+      ? el("p", { class: "warn" }, `Needs a human look: ${g.review.join("; ")}`)
+      : el("p", { class: "hint" }, `Looked at by the instructor: ${g.review.join("; ")}`));
 }
 
 function evidenceCell(g) {
@@ -571,7 +576,7 @@ function overrideForm(rep) {
         { criterion: f.get("criterion"), score: Number(f.get("score")), reason: f.get("reason") });
       if (!o.ok) { say("#grade-error", `Override not kept: ${await reason(o)}`); return; }
       say("#grade-status", `Override kept: ${f.get("criterion")} of ${name} is now ${f.get("score")}.`);
-      await showGrades();
+      await refresh();
     });
   });
   return form;
@@ -595,7 +600,7 @@ async function showGrades() {
       el("span", { class: "hint" }, `id ${g.student.id || "-"}, v${g.version} of ${rep.versions.length}`));
     const feedback = el("button", { type: "button", class: "secondary small" }, "Feedback page");
     feedback.addEventListener("click", () => openFeedback(rep.id));
-    who.append(el("br"), feedback);
+    who.append(el("br"), feedback, el("br"), stateLine(rep.release));
     body.append(el("tr", {}, who, scoreCell(g), evidenceCell(g),
       el("td", {}, g.error ? "" : overrideForm(rep))));
   }
@@ -609,15 +614,107 @@ async function openFeedback(id) {
   setTimeout(() => URL.revokeObjectURL(url), 60_000);
 }
 
-// The gradebook link needs the token, which a plain link would not send.
-async function getGradebook(button) {
-  say("#grade-error", "");
+// A download link would not send the token: the file is fetched and saved.
+async function getFile(button, path, name, where) {
+  say(`#${where}-error`, "");
   await busy(button, async () => {
-    const r = await api("/api/reports/gradebook.csv");
-    if (!r.ok) { say("#grade-error", `No gradebook: ${await reason(r)}`); return; }
-    download(await r.blob(), "gradebook.csv");
-    say("#grade-status", "Gradebook downloaded (gradebook.csv).");
+    const r = await api(path);
+    if (!r.ok) { say(`#${where}-error`, `No ${name}: ${await reason(r)}`); return; }
+    download(await r.blob(), name);
+    say(`#${where}-status`, `Downloaded ${name}.`);
   });
+}
+
+// ---- review and release (instructor) ---------------------------------------------------------
+
+function stateLine(release) {
+  return el("span", { class: `state state-${release.state.replace(" ", "-")}` }, release.words);
+}
+
+const when = (t) => new Date(t * 1000).toLocaleString();
+
+function decisionForm(row) {
+  const g = row.grade;
+  const name = g.student.name || row.owner;
+  const id = (k) => `review-${row.id}-${k}`;
+  const crit = el("select", { id: id("criterion"), name: "criterion" },
+    ...g.criteria.map((c) => el("option", { value: c.id }, `${c.id}: ${c.score}/5`)));
+  const form = el("form", { "aria-label": `Decide the held report of ${name}` },
+    el("fieldset", { class: "override" },
+      el("legend", { class: "visually-hidden" }, `Decide the held report of ${name}`),
+      el("label", { for: id("comment") }, "Comment (kept in the audit log)",
+        el("input", { id: id("comment"), name: "comment", required: true, minlength: 3, maxlength: 2000 })),
+      el("button", { name: "decision", value: "accept" }, "Accept the grader's scores"),
+      el("button", { name: "decision", value: "keep", class: "secondary" }, "Keep held"),
+      el("label", { for: id("criterion") }, "Criterion", crit),
+      el("label", { for: id("score") }, "Score (1 to 5)",
+        el("input", { id: id("score"), name: "score", type: "number", min: 1, max: 5, step: 1 })),
+      el("button", { name: "decision", value: "edit", class: "secondary" }, "Set this score")));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    say("#release-error", "");
+    const f = new FormData(form);
+    const decision = ev.submitter ? ev.submitter.value : "accept";
+    const body = { decision, comment: f.get("comment") };
+    if (decision === "edit") {
+      body.criterion = f.get("criterion");
+      if (f.get("score")) body.score = Number(f.get("score"));
+    }
+    await busy(ev.submitter || form.querySelector("button"), async () => {
+      const r = await postJSON(`/api/reports/${row.id}/review`, body);
+      if (!r.ok) { say("#release-error", `Decision not kept: ${await reason(r)}`); return; }
+      const done = await r.json();
+      say("#release-status", `${name}: ${done.release.words}.`);
+      await refresh();
+    });
+  });
+  return form;
+}
+
+async function showReview() {
+  const r = await api(`/api/courses/${encodeURIComponent(me.course)}/review`);
+  if (!r.ok) { say("#release-error", `The review queue could not be read: ${await reason(r)}`); return; }
+  const data = await r.json();
+  const c = data.counts;
+  $("#release").textContent = `Release grades for ${data.course}`;
+  $("#release").disabled = c.to_release === 0;
+  const last = data.last_release
+    ? ` Last release: ${when(data.last_release.created)} by ${data.last_release.by}.`
+    : " Nothing released yet.";
+  say("#release-counts", `${c.to_release} report(s) will go out, ${c.held} stay held` +
+    (c.already_released ? `, ${c.already_released} already released` : "") +
+    (c.not_graded ? `, ${c.not_graded} not graded` : "") + "." + last);
+  const body = $("#queue tbody");
+  body.replaceChildren();
+  if (!data.queue.length) body.append(el("tr", {}, el("td", { colspan: 3 }, "No report is held.")));
+  for (const row of data.queue) {
+    const g = row.grade;
+    const decided = row.decisions.filter((d) => d.version === g.version);
+    body.append(el("tr", {},
+      el("td", {}, g.student.name || row.owner, el("br"),
+        el("span", { class: "hint" }, `${row.exercise}, v${g.version}`)),
+      el("td", {}, el("ul", {}, ...row.release.reasons.map((x) => el("li", {}, x))),
+        ...decided.map((d) => el("p", { class: "hint" },
+          `${d.decision} by ${d.by}, ${when(d.created)}: ${d.comment}`))),
+      el("td", {}, decisionForm(row))));
+  }
+}
+
+async function releaseCourse(button) {
+  say("#release-error", "");
+  await busy(button, async () => {
+    const r = await api(`/api/courses/${encodeURIComponent(me.course)}/release`, { method: "POST" });
+    if (!r.ok) { say("#release-error", `Not released: ${await reason(r)}`); return; }
+    const done = await r.json();
+    say("#release-status", `Released ${done.course} (release ${done.id}): ` +
+      `${done.released} report(s) went out, ${done.held} stay held.`);
+  });
+  await refresh();
+}
+
+async function refresh() {
+  await showGrades();
+  await showReview();
 }
 
 // ---- the page --------------------------------------------------------------------------------
@@ -627,7 +724,7 @@ async function show() {
   $("#builder").hidden = !me || me.instructor;
   $("#grading").hidden = !me || !me.instructor;
   if (!me) return;
-  if (me.instructor) { await showGrades(); return; }
+  if (me.instructor) { await refresh(); return; }
   await loadEvidence();
   await listMine();
 }
@@ -680,7 +777,14 @@ function wire() {
   $("#submit").addEventListener("click", () => handIn($("#submit"), "/api/reports", submitted));
   $("#export").addEventListener("click", () => handIn($("#export"), "/api/reports/bundle", exported));
   $("#grade").addEventListener("click", () => gradeAll($("#grade")));
-  $("#gradebook").addEventListener("click", () => getGradebook($("#gradebook")));
+  $("#gradebook").addEventListener("click",
+    () => getFile($("#gradebook"), "/api/reports/gradebook.csv", "gradebook.csv", "grade"));
+  $("#release").addEventListener("click", () => releaseCourse($("#release")));
+  for (const kind of ["canvas", "canvas-feedback", "moodle"]) {
+    $(`#${kind}`).addEventListener("click", () => getFile($(`#${kind}`),
+      `/api/courses/${encodeURIComponent(me.course)}/gradebook/${kind}.csv?exercise=${encodeURIComponent(EXERCISE)}`,
+      `${kind}.csv`, "release"));
+  }
 }
 
 wire();

@@ -172,7 +172,7 @@ def test_release_sends_only_what_nothing_holds(lab: Lab, course: dict[str, Any])
     r = lab.client.post(f"/api/reports/{course['ids']['bob']}/review", json=accept, headers=prof)
     assert r.status_code == 201, r.text
     assert r.json()["release"]["state"] == "unreleased"
-    assert "after the release" in r.json()["release"]["words"]
+    assert "decided after the release" in r.json()["release"]["words"]
     assert canvas(lab, prof)["bob"][ITEM] == ""
     again = lab.client.post(f"/api/courses/{COURSE}/release", headers=prof).json()
     assert (again["released"], again["held"]) == (2, 0)
@@ -200,3 +200,16 @@ def test_a_new_version_after_release_is_unreleased(lab: Lab, course: dict[str, A
     assert canvas(lab, prof)["ann"][ITEM] != ""
     history = lab.client.get(f"/api/courses/{COURSE}/releases", headers=prof).json()
     assert len(history) >= 2 and all(h["by"] == "prof" for h in history)
+
+
+def test_a_regrade_unreleases_only_what_it_changes(lab: Lab, course: dict[str, Any]) -> None:
+    prof = course["prof"]
+    assert lab.client.post(f"/api/courses/{COURSE}/release", headers=prof).status_code == 201
+    assert lab.client.post("/api/reports/grade", json={}, headers=prof).status_code == 200
+    assert states(lab, prof)["ann"] == "released"  # the same grade again stays out
+    edit = {"decision": "edit", "criterion": "A", "score": 3, "comment": "values named in class"}
+    r = lab.client.post(f"/api/reports/{course['ids']['ann']}/review", json=edit, headers=prof)
+    assert r.status_code == 201, r.text
+    assert r.json()["release"]["words"].startswith("unreleased: regraded, its scores changed")
+    assert canvas(lab, prof)["ann"][ITEM] == ""
+    assert own(lab, course["ann"])["grade"]["state"] == "awaiting release"

@@ -293,7 +293,11 @@ def test_report_from_runs_to_gradebook(
     assert rows["2001"]["Override"] == (
         f"B: {scores['B']} -> {new_b} (series discussed in class (instructor))"
     )
-    # the student sees the feedback page now
+    # the student sees the feedback page once the instructor releases the course
+    page.reload()
+    expect(page.locator("#mine li")).to_contain_text("v2 graded, awaiting release")
+    teacher.get_by_role("button", name="Release grades for lab").click()
+    expect(teacher.locator("#release-status")).to_have_text(re.compile(r"^Released lab \("))
     page.reload()
     expect(page.locator("#mine li")).to_contain_text("feedback on v2")
     feedback = page.request.get(f"{service.url}/api/reports/{report_id}/feedback")
