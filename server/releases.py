@@ -16,6 +16,8 @@ import json
 import time
 from typing import Any, Literal
 
+from grading import integrity
+from grading.bundle import read_zip
 from server.reports import Reports
 
 SCHEMA = """
@@ -28,6 +30,11 @@ CREATE TABLE IF NOT EXISTS release_reports (
     digest TEXT NOT NULL, held INTEGER NOT NULL, PRIMARY KEY (release_id, report_id)
 );
 CREATE INDEX IF NOT EXISTS release_reports_report ON release_reports (report_id, release_id);
+CREATE TABLE IF NOT EXISTS integrity_findings (
+    course TEXT NOT NULL, report_id TEXT NOT NULL, version INTEGER NOT NULL,
+    other TEXT NOT NULL, kind TEXT NOT NULL, evidence TEXT NOT NULL, checked REAL NOT NULL,
+    decided_by TEXT, UNIQUE (report_id, version, other, kind, evidence)
+);
 CREATE TABLE IF NOT EXISTS review_decisions (
     id INTEGER PRIMARY KEY AUTOINCREMENT, report_id TEXT NOT NULL, version INTEGER NOT NULL,
     decision TEXT NOT NULL, criterion TEXT, score INTEGER, comment TEXT NOT NULL,
@@ -47,11 +54,15 @@ def digest(grade: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()
 
 
-def hold_reasons(grade: dict[str, Any]) -> list[str]:
-    """Why a graded report's scores wait for the instructor (none when they may go out)."""
+def hold_reasons(grade: dict[str, Any], findings: list[str] | None = None) -> list[str]:
+    """Why a graded report's scores wait for the instructor (none when they may go out): its
+    grade's integrity case or held criteria, and the class check's undecided findings."""
+    shared = [f"integrity case: {f}" for f in findings or []]
     if grade.get("held"):
-        return ["integrity case: " + r for r in dict.fromkeys(grade.get("integrity") or [])]
-    return [
+        return [
+            "integrity case: " + r for r in dict.fromkeys(grade.get("integrity") or [])
+        ] + shared
+    return shared + [
         f"{c['id']} needs a human look: {'; '.join(c.get('review') or [])}"
         for c in grade.get("criteria") or []
         if c.get("held")
@@ -75,7 +86,7 @@ class Releases:
         if g is None or g.get("error") or not g.get("criteria"):
             why = g["error"] if g and g.get("error") else "no rubric scores" if g else "not yet"
             return {"state": "not graded", "words": f"not graded ({why})", "reasons": []}
-        reasons = hold_reasons(g)
+        reasons = hold_reasons(g, self.findings(report["id"], g["version"]))
         if reasons:
             return {"state": "held", "words": "held: " + "; ".join(reasons), "reasons": reasons}
         last = self._last_of(report["id"])
@@ -164,6 +175,64 @@ class Releases:
             ).fetchall()
         return [dict(r) for r in rows]
 
+    # the class-wide similarity check (grading/integrity.py) over a course's latest versions
+    def check_class(self, course: str, reports: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Flag the pairs of the course's reports that share text, lab runs or figures; each
+        flagged report is held until the instructor decides it. Decided findings stay decided."""
+        bundles, latest = [], {}
+        for r in reports:
+            if not r["versions"]:
+                continue
+            version = r["versions"][-1]["version"]
+            path = self.reports.version_path(r["id"], version)
+            items = list(read_zip(path, r["id"])) if path else []
+            if items and items[0].bundle is not None:
+                b = items[0].bundle
+                # named by owner and report id, so that each finding maps back to its report
+                b.report["student"] = {"name": r["owner"], "id": r["id"]}
+                bundles.append(b)
+                latest[integrity.who(b)] = (r, version)
+        findings = integrity.find(bundles)
+        now, rows = time.time(), []
+        for f in findings:
+            (a, va), (b, vb) = latest[f.students[0]], latest[f.students[1]]
+            rows += [
+                (course, a["id"], va, b["owner"], f.kind, f.evidence, now),
+                (course, b["id"], vb, a["owner"], f.kind, f.evidence, now),
+            ]
+        with self.reports._db() as db:
+            db.execute("BEGIN IMMEDIATE")
+            db.execute(
+                "DELETE FROM integrity_findings WHERE course = ? AND decided_by IS NULL", (course,)
+            )
+            db.executemany(
+                "INSERT OR IGNORE INTO integrity_findings "
+                "(course, report_id, version, other, kind, evidence, checked) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                rows,
+            )
+            db.execute("COMMIT")
+        pairs = [[latest[s][0] for s in f.students] for f in findings]
+        return [
+            {
+                "kind": f.kind,
+                "reports": [r["id"] for r in pair],
+                "owners": [r["owner"] for r in pair],
+                "evidence": f.evidence,
+            }
+            for f, pair in zip(findings, pairs, strict=True)
+        ]
+
+    def findings(self, report_id: str, version: int) -> list[str]:
+        """The class check's undecided findings on this version of the report, in words."""
+        with self.reports._db() as db:
+            rows = db.execute(
+                "SELECT other, evidence FROM integrity_findings WHERE report_id = ? "
+                "AND version = ? AND decided_by IS NULL ORDER BY rowid",
+                (report_id, version),
+            ).fetchall()
+        return [f"shared with {r['other']}: {r['evidence']}" for r in rows]
+
     def decide(
         self,
         report_id: str,
@@ -175,6 +244,12 @@ class Releases:
         score: int | None = None,
     ) -> None:
         with self.reports._db() as db:
+            if decision in ("accept", "edit"):  # the instructor has decided the case
+                db.execute(
+                    "UPDATE integrity_findings SET decided_by = ? "
+                    "WHERE report_id = ? AND decided_by IS NULL",
+                    (by, report_id),
+                )
             db.execute(
                 "INSERT INTO review_decisions (report_id, version, decision, criterion, score, "
                 "comment, by, created) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",

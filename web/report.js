@@ -700,17 +700,22 @@ async function showReview() {
   }
 }
 
-async function releaseCourse(button) {
+// A change to the whole course (a release, the class check); the status line says what it did.
+async function courseAction(button, what, failed, words) {
   say("#release-error", "");
   await busy(button, async () => {
-    const r = await api(`/api/courses/${encodeURIComponent(me.course)}/release`, { method: "POST" });
-    if (!r.ok) { say("#release-error", `Not released: ${await reason(r)}`); return; }
-    const done = await r.json();
-    say("#release-status", `Released ${done.course} (release ${done.id}): ` +
-      `${done.released} report(s) went out, ${done.held} stay held.`);
+    const r = await api(`/api/courses/${encodeURIComponent(me.course)}/${what}`, { method: "POST" });
+    if (!r.ok) { say("#release-error", `${failed}: ${await reason(r)}`); return; }
+    say("#release-status", words(await r.json()));
   });
   await refresh();
 }
+
+const released = (done) => `Released ${done.course} (release ${done.id}): ` +
+  `${done.released} report(s) went out, ${done.held} stay held.`;
+const checkedClass = (done) => `${done.checked} report(s) checked: ` + (done.findings.length
+  ? `${done.findings.length} finding(s), ${done.held} report(s) held for your decision.`
+  : "no shared work found.");
 
 async function refresh() {
   await showGrades();
@@ -779,7 +784,10 @@ function wire() {
   $("#grade").addEventListener("click", () => gradeAll($("#grade")));
   $("#gradebook").addEventListener("click",
     () => getFile($("#gradebook"), "/api/reports/gradebook.csv", "gradebook.csv", "grade"));
-  $("#release").addEventListener("click", () => releaseCourse($("#release")));
+  $("#release").addEventListener("click",
+    () => courseAction($("#release"), "release", "Not released", released));
+  $("#integrity").addEventListener("click",
+    () => courseAction($("#integrity"), "integrity", "Not checked", checkedClass));
   for (const kind of ["canvas", "canvas-feedback", "moodle"]) {
     $(`#${kind}`).addEventListener("click", () => getFile($(`#${kind}`),
       `/api/courses/${encodeURIComponent(me.course)}/gradebook/${kind}.csv?exercise=${encodeURIComponent(EXERCISE)}`,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
@@ -67,6 +68,24 @@ def get_releases(request: Request, reports: ReportsDep) -> Releases:
 
 ReleasesDep = Annotated[Releases, Depends(get_releases)]
 CourseId = Annotated[str, Path(pattern=r"^[a-z0-9][a-z0-9-]{0,39}$", description="course id")]
+
+
+@dataclass
+class Taught:
+    """A course the caller teaches, with its reports (Reports.list) and their releases."""
+
+    course: str
+    who: Identity
+    listed: list[dict[str, Any]]
+    releases: Releases
+
+
+def taught(course: CourseId, who: Instructor, reports: ReportsDep, releases: ReleasesDep) -> Taught:
+    teaches(who, course)
+    return Taught(course, who, reports.list(course=course), releases)
+
+
+TaughtDep = Annotated[Taught, Depends(taught)]
 
 
 class GradeRequest(BaseModel):
@@ -418,13 +437,10 @@ def _regrade(reports: Reports, report_id: str) -> dict[str, Any] | None:
 
 
 @router.get("/courses/{course}/review", tags=["instructor"])
-def review_queue(
-    course: CourseId, who: Instructor, reports: ReportsDep, releases: ReleasesDep
-) -> dict[str, Any]:
+def review_queue(t: TaughtDep) -> dict[str, Any]:
     """The course's held reports to decide, every report's release state, and what a release
     would send now."""
-    teaches(who, course)
-    listed = reports.list(course=course)
+    course, listed, releases = t.course, t.listed, t.releases
     rows = [
         {
             "id": r["id"],
@@ -500,18 +516,10 @@ def review(
 @router.post(
     "/courses/{course}/release", status_code=201, tags=["instructor"], response_model=ReleaseOut
 )
-def release(
-    course: CourseId,
-    who: Instructor,
-    request: Request,
-    lab: LabDep,
-    reports: ReportsDep,
-    releases: ReleasesDep,
-) -> dict[str, Any]:
+def release(t: TaughtDep, request: Request, lab: LabDep) -> dict[str, Any]:
     """Release the course's grades: every graded report that nothing holds goes out (to the
     LMS files, the LTI passback and its student); held ones stay back until the next release."""
-    teaches(who, course)
-    listed = reports.list(course=course)
+    course, who, listed, releases = t.course, t.who, t.listed, t.releases
     counts = releases.preview(listed)
     if counts["to_release"] + counts["already_released"] + counts["held"] == 0:
         raise HTTPException(
@@ -530,6 +538,23 @@ def release(
         f"{course}: release {done['id']}, {done['released']} out, {done['held']} held: {versions}",
     )
     return done
+
+
+@router.post("/courses/{course}/integrity", tags=["instructor"])
+def integrity_check(t: TaughtDep, request: Request, lab: LabDep) -> dict[str, Any]:
+    """The class-wide similarity check (grading/integrity.py) over the course's latest report
+    versions: each flagged report is held, with the evidence, until you decide it."""
+    course, who, listed = t.course, t.who, t.listed
+    pairs = t.releases.check_class(course, listed)
+    held = {i for p in pairs for i in p["reports"]}
+    audit(
+        lab,
+        request,
+        who,
+        "integrity check",
+        f"{course}: {len(listed)} reports, {len(pairs)} findings, {len(held)} held",
+    )
+    return {"course": course, "checked": len(listed), "findings": pairs, "held": len(held)}
 
 
 @router.get("/courses/{course}/releases", tags=["instructor"])
@@ -556,18 +581,15 @@ LmsFile = Annotated[
     responses=file_responses("text/csv"),
 )
 def lms_gradebook(
-    course: CourseId,
+    t: TaughtDep,
     name: LmsFile,
-    who: Instructor,
     lab: LabDep,
-    reports: ReportsDep,
-    releases: ReleasesDep,
     exercise: Annotated[str | None, Query(max_length=100, description="exercise id")] = None,
 ) -> Response:
     """A gradebook file the LMS imports (grading/export.py): identity from the course roster,
     only released scores; held and unreleased ones blank."""
-    teaches(who, course)
-    graded = [r for r in reports.list(course=course) if r["grade"] is not None]
+    course = t.course
+    graded = [r for r in t.listed if r["grade"] is not None]
     exercises = sorted({r["exercise"] for r in graded})
     if exercise is None and len(exercises) > 1:
         raise HTTPException(
@@ -582,7 +604,7 @@ def lms_gradebook(
     roster = roster_rows(u for u in lab.accounts.roster(course) if u["role"] == "student")
     item = (catalog().get(exercise) or {}).get("title") or exercise
     grades = [grade_from_json(r["grade"]) for r in graded]
-    released = releases.released_ids(graded)
+    released = t.releases.released_ids(graded)
     made = (canvas_csv if name.startswith("canvas") else moodle_csv)(grades, roster, released, item)
     return Response(
         made.feedback if name == "canvas-feedback.csv" else made.csv,

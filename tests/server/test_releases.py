@@ -213,3 +213,45 @@ def test_a_regrade_unreleases_only_what_it_changes(lab: Lab, course: dict[str, A
     assert r.json()["release"]["words"].startswith("unreleased: regraded, its scores changed")
     assert canvas(lab, prof)["ann"][ITEM] == ""
     assert own(lab, course["ann"])["grade"]["state"] == "awaiting release"
+
+
+SHARED_TEXT = (
+    "I varied the grain diameter over fine, medium and coarse sand, from a quarter of a "
+    "millimetre to one millimetre, inside the Wentworth classes, and kept the density of quartz "
+    "and the shear velocity of the flow fixed so that only the diameter changes between runs."
+)
+
+
+def test_the_class_check_holds_shared_work_until_decided(lab: Lab, course: dict[str, Any]) -> None:
+    """Two reports with one text are flagged by the class-wide check (grading/integrity.py)
+    and held, with the evidence, in the review queue; a third goes out."""
+    geo = lab.student("geoprof", "geo", "instructor")
+    ids = {}
+    for login, text in [("cy", SHARED_TEXT), ("dee", SHARED_TEXT), ("eli", "I varied it.")]:
+        r = lab.client.post("/api/reports", json=draft(text), headers=lab.student(login, "geo"))
+        assert r.status_code == 201, r.text
+        ids[login] = r.json()["id"]
+    lab.client.post("/api/reports/grade", json={}, headers=geo)
+    r = lab.client.post("/api/courses/geo/integrity", headers=course["prof"])
+    assert r.status_code == 403 and "you do not teach course 'geo'" in r.json()["detail"]
+    r = lab.client.post("/api/courses/geo/integrity", headers=geo)
+    assert r.status_code == 200, r.text
+    (finding,) = r.json()["findings"]
+    assert finding["kind"] == "text" and finding["evidence"] == "identical text"
+    assert set(finding["reports"]) == {ids["cy"], ids["dee"]} and r.json()["held"] == 2
+    queue = lab.client.get("/api/courses/geo/review", headers=geo).json()
+    held = {q["owner"]: q["release"]["reasons"] for q in queue["queue"]}
+    assert held == {
+        "geo/cy": ["integrity case: shared with geo/dee: identical text"],
+        "geo/dee": ["integrity case: shared with geo/cy: identical text"],
+    }
+    done = lab.client.post("/api/courses/geo/release", headers=geo).json()
+    assert (done["released"], done["held"]) == (1, 2)
+    accept = {"decision": "accept", "comment": "they worked together, as allowed"}
+    r = lab.client.post(f"/api/reports/{ids['cy']}/review", json=accept, headers=geo)
+    assert r.status_code == 201 and r.json()["release"]["state"] == "unreleased", r.text
+    # checking again keeps the decided finding decided and the other still held
+    lab.client.post("/api/courses/geo/integrity", headers=geo)
+    after = lab.client.get("/api/courses/geo/review", headers=geo).json()
+    assert [q["owner"] for q in after["queue"]] == ["geo/dee"]
+    assert after["counts"]["to_release"] == 1

@@ -66,6 +66,10 @@ def test_review_and_release_from_the_page(
     expect(teacher.locator("#who-line")).to_have_text("Signed in as the instructor.")
     teacher.get_by_role("button", name="Grade all submitted reports").click()
     expect(teacher.locator("#grade-status")).to_have_text("2 of 2 report(s) graded.")
+    teacher.get_by_role("button", name="Check the class for shared work").click()
+    expect(teacher.locator("#release-status")).to_have_text(
+        "2 report(s) checked: no shared work found."
+    )
     queue = teacher.locator("#queue tbody tr")
     expect(queue).to_have_count(1)
     expect(queue).to_contain_text("bob")
