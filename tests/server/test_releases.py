@@ -75,6 +75,9 @@ def course(lab: Lab) -> dict[str, Any]:
     assert ann.status_code == bob.status_code == 201, (ann.text, bob.text)
     graded = lab.client.post("/api/reports/grade", json={}, headers=people["prof"])
     assert graded.status_code == 200 and len(graded.json()["grades"]) == 2, graded.text
+    # the service names each grade by its report, which the LMS files match released ids by
+    named = {g["student"]["login"]: g["report_id"] for g in graded.json()["grades"]}
+    assert named == {"ann": ann.json()["id"], "bob": bob.json()["id"]}
     return {**people, "ids": {"ann": ann.json()["id"], "bob": bob.json()["id"]}}
 
 
