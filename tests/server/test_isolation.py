@@ -46,6 +46,8 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
         report = client.post("/api/reports", json=DRAFT, headers=ana)
         assert report.status_code == 201, report.text
         client.post("/api/reports/grade", json={}, headers=TEACHER)
+        # released, so that ana reaches her feedback page (before, it awaits release)
+        assert client.post("/api/courses/lab/release", headers=TEACHER).status_code == 201
         up = client.post(
             "/api/uploads?name=mine.csv",
             content=PROFILE,
@@ -88,6 +90,11 @@ def requests(w: dict[str, Any]) -> dict[str, tuple[str, str, dict[str, Any]]]:
             f"/api/reports/{report}/override",
             {"json": override},
         ),
+        "/api/reports/{report_id}/review": (
+            "POST",
+            f"/api/reports/{report}/review",
+            {"json": {"decision": "keep", "comment": "mine now"}},
+        ),
         "/api/uploads/{name}": ("GET", "/api/uploads/mine.csv", {}),
         "DELETE /api/uploads/{name}": ("DELETE", "/api/uploads/mine.csv", {}),
         "DELETE /api/runs/{run_id}": ("DELETE", f"/api/runs/{w['going']}", {}),
@@ -105,6 +112,11 @@ NOT_OWNED = {
     "/api/courses/{course}/roster/{login}/code",
     "/api/courses/{course}/roster/sync",
     "/api/courses/{course}/scores",
+    "/api/courses/{course}/review",  # review before release: tested in test_releases
+    "/api/courses/{course}/release",
+    "/api/courses/{course}/releases",
+    "/api/courses/{course}/integrity",
+    "/api/courses/{course}/gradebook/{name}",
     "/api/exercises/{exercise_id}",
     "/api/exercises/{exercise_id}/scene",
     "/{path}",

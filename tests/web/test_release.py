@@ -49,7 +49,7 @@ def test_review_and_release_from_the_page(
     new_page: Callable[..., Page], own_service: Service, shot: Callable[[Page, str], Path]
 ) -> None:
     service = own_service
-    with httpx.Client(base_url=service.url) as api:
+    with httpx.Client(base_url=service.url, timeout=60) as api:  # a loaded machine is slow
         first_sign_in(api, TEACHER_TOKEN, "prof", COURSE, "instructor")
         for login, body in [("ann", draft()), ("bob", unread_png_draft())]:
             token = first_sign_in(api, TEACHER_TOKEN, login, COURSE)["token"]
