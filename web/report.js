@@ -520,7 +520,7 @@ async function gradeAll(button) {
   say("#grade-error", "");
   await busy(button, async () => {
     const verify = $("#verify").checked;
-    say("#grade-status", verify ? "Grading, re-running a sample of runs (this takes a while)..." : "Grading...");
+    say("#grade-status", verify ? "Grading, re-running every run of each report (this takes a while)..." : "Grading...");
     const r = await postJSON("/api/reports/grade", { exercise: EXERCISE, verify });
     if (!r.ok) { say("#grade-status", ""); say("#grade-error", `Not graded: ${await reason(r)}`); return; }
     const data = await r.json();
