@@ -12,11 +12,18 @@ import json
 import logging
 from pathlib import Path
 
-from server import accounts, reports, store, sweeps, uploads
+from server import accounts, releases, reports, store, sweeps, uploads
 from server.store import connect
 
 log = logging.getLogger("sedlab.db")
-SCHEMAS = (store.SCHEMA, sweeps.SCHEMA, reports.SCHEMA, uploads.SCHEMA, accounts.SCHEMA)
+SCHEMAS = (
+    store.SCHEMA,
+    sweeps.SCHEMA,
+    reports.SCHEMA,
+    releases.SCHEMA,
+    uploads.SCHEMA,
+    accounts.SCHEMA,
+)
 OLD_REPORTS = Path("reports") / "reports.sqlite3"
 OLD_SWEEPS = "sweeps/*/sweep.json"
 REPORT_TABLES = ("reports", "versions", "overrides", "grades")

@@ -8,6 +8,7 @@ from fastapi import Depends, HTTPException, Request
 
 from server.lab import Lab
 from server.lti import Lti
+from server.releases import Releases
 from server.reports import Reports
 from server.storage import below_floor
 from server.sweeps import SweepManager
@@ -25,6 +26,10 @@ def get_reports(lab: LabDep) -> Reports:
     return lab.reports
 
 
+def get_releases(lab: LabDep) -> Releases:
+    return lab.releases
+
+
 def get_sweeps(lab: LabDep) -> SweepManager:
     return lab.sweeps
 
@@ -38,6 +43,7 @@ def get_lti(lab: LabDep) -> Lti:
 
 
 ReportsDep = Annotated[Reports, Depends(get_reports)]
+ReleasesDep = Annotated[Releases, Depends(get_releases)]
 SweepsDep = Annotated[SweepManager, Depends(get_sweeps)]
 UploadsDep = Annotated[Uploads, Depends(get_uploads)]
 LtiDep = Annotated[Lti, Depends(get_lti)]

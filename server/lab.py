@@ -14,6 +14,7 @@ from server.checks import Checks
 from server.db import open_db
 from server.engine import Engine
 from server.lti import Lti
+from server.releases import Releases
 from server.reports import Reports
 from server.runner import Runner
 from server.settings import Settings
@@ -54,6 +55,7 @@ class Lab:
     checks: Checks
     sweeps: SweepManager
     reports: Reports
+    releases: Releases
     uploads: Uploads
     instructor_token: str
     _lti: Lti | None = field(default=None, repr=False)
@@ -79,6 +81,7 @@ class Lab:
         engine = Engine(settings.sedsim, settings.check_seconds)
         runner = Runner(store, backend, settings)
         s = settings
+        reports = Reports(s.var_dir / "reports", store, s.runs_dir)
         return cls(
             settings=settings,
             store=store,
@@ -87,7 +90,8 @@ class Lab:
             runner=runner,
             checks=Checks(s.check_concurrency, s.check_cap_per_student),
             sweeps=SweepManager(store, runner, engine, settings),
-            reports=Reports(s.var_dir / "reports", store, s.runs_dir),
+            reports=reports,
+            releases=Releases(reports),
             uploads=Uploads(
                 s.var_dir / "uploads", store, s.max_upload_bytes, s.max_uploads, s.sedsim
             ),
