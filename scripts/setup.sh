@@ -12,9 +12,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 profile=${SEDLAB_SETUP_PROFILE:-full}
-lib_pkgs=(openmpi-bin libhdf5-103-1 libcjson1 python3)
+# libjs-three: three.js for the page's 3D view, served by the service at /vendor/three/
+lib_pkgs=(openmpi-bin libhdf5-103-1 libcjson1 python3 libjs-three)
 build_pkgs=(build-essential pkg-config openmpi-bin libopenmpi-dev libhdf5-dev libcjson-dev
-            python3 python3-venv python3-pip)
+            python3 python3-venv python3-pip libjs-three)
 # the aarch64 cross compiler and qemu-user: the NEON kernels' test (tests/engine/test_kernels.py)
 test_pkgs=(paraview python3-paraview xvfb xauth chromium lammps gcc-aarch64-linux-gnu
            libc6-dev-arm64-cross qemu-user)

@@ -6,8 +6,10 @@ import logging
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from server import errors
 from server.headers import SecurityHeaders
@@ -28,6 +30,10 @@ from server.routes import model as model_view
 from server.settings import Settings
 
 log = logging.getLogger("sedlab")
+# three.js as Debian's libjs-three installs it (scripts/setup.sh): the page's 3D view imports
+# /vendor/three/three.module.js; where the folder is missing the view says so (404 here)
+THREE_DIR = Path("/usr/share/javascript/three")
+THREE_URL = "/vendor/three"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -70,5 +76,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for part in (session, courses, uploads, lti, runs, sweeps, exercises, model_view, reports):
         app.include_router(part.router, responses=api)
     app.include_router(health.router, responses=errors.responses(500))
+    app.mount(THREE_URL, StaticFiles(directory=THREE_DIR, check_dir=False), name="three")
     app.include_router(web.router, responses=errors.responses(404, 413, 500))
     return app

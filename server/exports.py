@@ -5,6 +5,7 @@ Each is made once, on first request, into the run's exports/ folder and served f
 
 from __future__ import annotations
 
+import base64
 import csv
 import io
 import json
@@ -49,6 +50,42 @@ def frame_table(frames: Frames, k: int) -> np.ndarray:
 TRAJECTORY_VALUES = 20_000  # frames x grains one trajectory answer holds at most
 
 
+FRAMES_VALUES = 500_000  # frames x grains one compact frames answer holds at most
+
+
+def pick_frames(stored: int, budget: int) -> np.ndarray:
+    """At most `budget` (at least 2) of `stored` frames, evenly spread, first and last among."""
+    budget = max(2, budget)
+    return np.unique(np.linspace(0, stored - 1, min(stored, budget)).round().astype(int))
+
+
+def float32_text(values: np.ndarray) -> str:
+    """An array as little-endian float32 bytes in base64: a tenth of the size of JSON numbers."""
+    return base64.b64encode(np.ascontiguousarray(values, dtype="<f4").tobytes()).decode("ascii")
+
+
+def frames_data(frames: Frames, max_frames: int) -> dict[str, Any]:
+    """Every grain's position in evenly picked frames, for the page's 3D view, with the box, the
+    bed and the flow of the resolved scene. `position` is float32 base64 shaped (time, grains, 3);
+    `diameter` and `density` are float32 base64 too."""
+    n = len(frames.ids)
+    stored = len(frames.time)
+    picks = pick_frames(stored, min(max_frames, FRAMES_VALUES // max(n, 1)))
+    scene = frames.scene
+    fluid = scene.get("fluid", {})
+    return {
+        "frames": stored,
+        "grains": n,
+        "time": frames.time[picks].tolist() if stored else [],
+        "position": float32_text(frames.position[picks] if stored else np.zeros((0, n, 3))),
+        "diameter": float32_text(frames.diameter),
+        "density": float32_text(frames.density),
+        "box": scene.get("domain", {}).get("size"),
+        "bed": scene.get("bed", {}).get("kind"),
+        "flow": {k: fluid.get(k) for k in ("profile", "velocity", "shear_velocity", "depth")},
+    }
+
+
 def trajectory_data(frames: Frames, max_frames: int, max_grains: int) -> dict[str, Any]:
     """Times, positions and velocities for plotting: the first grains, frames evenly picked.
 
@@ -57,8 +94,7 @@ def trajectory_data(frames: Frames, max_frames: int, max_grains: int) -> dict[st
     """
     shown = min(len(frames.ids), max_grains)
     stored = len(frames.time)
-    budget = max(2, min(max_frames, TRAJECTORY_VALUES // max(shown, 1)))
-    picks = np.unique(np.linspace(0, stored - 1, min(stored, budget)).round().astype(int))
+    picks = pick_frames(stored, min(max_frames, TRAJECTORY_VALUES // max(shown, 1)))
     return {
         "frames": stored,
         "grains": len(frames.ids),

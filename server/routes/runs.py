@@ -12,6 +12,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Request
 from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
 
+from sedlab.results import Frames
 from server.auth import Caller, Instructor, audit
 from server.errors import field_errors_response, file_responses
 from server.exports import (
@@ -19,6 +20,7 @@ from server.exports import (
     MAX_PLOTTED_GRAINS,
     ExportUnavailable,
     download_path,
+    frames_data,
     read_frames,
     trajectory_data,
 )
@@ -182,6 +184,15 @@ def download(run_id: RunId, name: str, who: Caller, lab: LabDep) -> FileResponse
     return FileResponse(path, media_type=DOWNLOADS[name].media_type, filename=filename)
 
 
+def stored_frames(lab: Lab, who: Caller, run_id: str) -> Frames:
+    """The frames of the caller's ended run, or 404 with why there are none."""
+    ended_run(lab, who, run_id, "frames")
+    try:
+        return read_frames(lab.runner.folder(run_id).h5)
+    except ExportUnavailable as e:
+        raise HTTPException(404, str(e)) from e
+
+
 @router.get("/runs/{run_id}/trajectory")
 def trajectory(
     run_id: RunId,
@@ -191,12 +202,18 @@ def trajectory(
     max_grains: Annotated[int, Query(ge=1, le=500)] = MAX_PLOTTED_GRAINS,
 ) -> dict[str, Any]:
     """The stored frames as JSON for the page's plots, thinned to at most max_frames frames."""
-    ended_run(lab, who, run_id, "frames")
-    try:
-        frames = read_frames(lab.runner.folder(run_id).h5)
-    except ExportUnavailable as e:
-        raise HTTPException(404, str(e)) from e
-    return trajectory_data(frames, max_frames, max_grains)
+    return trajectory_data(stored_frames(lab, who, run_id), max_frames, max_grains)
+
+
+@router.get("/runs/{run_id}/frames")
+def frames(
+    run_id: RunId,
+    who: Caller,
+    lab: LabDep,
+    max_frames: Annotated[int, Query(ge=2, le=5000)] = 400,
+) -> dict[str, Any]:
+    """Every grain in evenly picked frames, compact (float32 base64), for the page's 3D view."""
+    return frames_data(stored_frames(lab, who, run_id), max_frames)
 
 
 @router.get("/instructor/runs", tags=["instructor"])

@@ -75,6 +75,7 @@ def requests(w: dict[str, Any]) -> dict[str, tuple[str, str, dict[str, Any]]]:
         "/api/runs/{run_id}/events": ("GET", f"/api/runs/{run}/events", {}),
         "/api/runs/{run_id}/files/{name}": ("GET", f"/api/runs/{run}/files/timing.json", {}),
         "/api/runs/{run_id}/trajectory": ("GET", f"/api/runs/{run}/trajectory", {}),
+        "/api/runs/{run_id}/frames": ("GET", f"/api/runs/{run}/frames", {}),
         "/api/sweeps/{sweep_id}": ("GET", f"/api/sweeps/{sweep}", {}),
         "/api/sweeps/{sweep_id}/files/{name}": ("GET", f"/api/sweeps/{sweep}/files/table.csv", {}),
         "/api/reports/{report_id}/versions/{version}": (

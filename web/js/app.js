@@ -3,9 +3,10 @@
 import { formatG, short } from "./format.js";
 import { fieldSpec, getKey, setKey, valueWords } from "./fields.js";
 import { RunForm, el } from "./form.js";
-import { figureLinks, linePlot, savableFigure } from "./plot.js";
+import { figureLinks, grainColours, linePlot, savableFigure } from "./plot.js";
 import { Preview } from "./preview.js";
 import { SweepPanel } from "./sweep.js";
+import { View3D } from "./view3d.js";
 
 const $ = (id) => document.getElementById(id);
 const POLL_MS = 700;
@@ -473,16 +474,6 @@ function spinWords(s) {
 const plotFigure = (svg, filename) => savableFigure(svg, filename);
 const download = (href, text) => el("a", { href, download: "", text });
 
-// Many grains are told apart by colour: by diameter where sizes differ, else by density, else
-// by their number; a few get a legend.
-function grainColours(data) {
-  if (data.ids.length <= 7) return null;
-  const varies = (values) => values.some((v) => v !== values[0]);
-  if (varies(data.diameter)) return { label: "grain diameter d (m)", values: data.diameter };
-  if (varies(data.density)) return { label: "grain density rho_s (kg/m^3)", values: data.density };
-  return { label: "grain number", values: data.ids };
-}
-
 function resultPlots(run, data) {
   const colourBy = grainColours(data);
   const caption = `${sceneCaption(run, data)}${colourBy ? ` Each line is a grain, coloured by its ${colourBy.label.replace(/ \(.*/, "")}.` : ""}`;
@@ -539,6 +530,7 @@ function resultPlots(run, data) {
 
 let preview = null;
 let sweeps = null;
+let view3d = null;
 
 async function showResult(run) {
   state.run = run;
@@ -581,6 +573,9 @@ async function showResult(run) {
   $("plots").replaceChildren(...(data.time.length ? resultPlots(run, data) : []));
   preview ??= new Preview($("preview"), $("preview-play"), $("preview-frame"), $("preview-time"));
   if (data.time.length) preview.setData(data);
+  view3d ??= new View3D($("view3d"));
+  view3d.shown = run;
+  if ($("view3d").open) view3d.open(run, api);
   const t = run.timing;
   $("timing").textContent = t
     ? `${t.steps} steps of ${t.particles} grain(s) on ${t.ranks} rank(s) (${t.mode}) took ` +
@@ -771,8 +766,12 @@ document.addEventListener("DOMContentLoaded", () => {
     $("form-error").textContent = "";
   });
   $("cancel").addEventListener("click", cancelRun);
+  // the 3D view loads three.js and every grain's frames only when it is opened
+  $("view3d").addEventListener("toggle", () => {
+    if ($("view3d").open && view3d?.shown) view3d.open(view3d.shown, api);
+  });
   start();
 });
 
 // For the browser tests and the curious: what the page is doing.
-window.sedlab = { state };
+window.sedlab = { state, view3d: () => view3d };

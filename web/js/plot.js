@@ -249,6 +249,30 @@ function colourBar(svg, id, label, [lo, hi], x, y, width) {
   svg.append(bar);
 }
 
+// A colour bar alone, for a picture drawn elsewhere (the 3D view): an <svg> `width` wide.
+export function colourKey(label, values, width = 640) {
+  const svg = svgEl("svg", {
+    xmlns: NS,
+    viewBox: `0 0 ${width} ${BAR_H}`,
+    width,
+    height: BAR_H,
+    role: "img",
+    "aria-label": `colour bar: ${label}`,
+  });
+  colourBar(svg, `key${++plotCount}`, label, range(values), 20, 2, width - 40);
+  return svg;
+}
+
+// What tells many grains apart by colour: their diameter where sizes differ, else their density,
+// else (for plots, where a line needs some colour) their number; null where `few` or fewer.
+export function grainColours(data, few = 7) {
+  if (data.ids.length <= few) return null;
+  const varies = (values) => values.some((v) => v !== values[0]);
+  if (varies(data.diameter)) return { label: "grain diameter d (m)", values: data.diameter };
+  if (varies(data.density)) return { label: "grain density rho_s (kg/m^3)", values: data.density };
+  return { label: "grain number", values: data.ids };
+}
+
 // Offers the plot as an .svg file.
 export function saveSvg(svg, filename) {
   const text = new XMLSerializer().serializeToString(svg);

@@ -1,27 +1,22 @@
 // An animated preview: the grains' x-z positions, frame by frame, on a canvas.
 import { short } from "./format.js";
+import { FramePlayer } from "./player.js";
 
-const LOOP_SECONDS = 6;
 const TRAILS = 5;
 
 export class Preview {
   constructor(canvas, playButton, slider, readout) {
     this.canvas = canvas;
-    this.playButton = playButton;
-    this.slider = slider;
-    this.readout = readout;
-    this.frame = 0;
-    this.playing = false;
     this.data = null;
-    playButton.addEventListener("click", () => (this.playing ? this.pause() : this.play()));
-    slider.addEventListener("input", () => {
-      this.pause();
-      this.show(Number(slider.value));
-    });
+    this.player = new FramePlayer(playButton, slider, readout, () => this.draw());
+  }
+
+  get frame() {
+    return this.player.frame;
   }
 
   setData(data) {
-    this.pause();
+    this.player.pause();
     this.data = data;
     const xs = [];
     const zs = [0];
@@ -34,53 +29,7 @@ export class Preview {
     this.x = [Math.min(...xs), Math.max(...xs)];
     this.z = [0, Math.max(...zs) * 1.1 || 1];
     if (this.x[0] === this.x[1]) this.x = [this.x[0] - 0.5, this.x[1] + 0.5];
-    this.slider.max = String(Math.max(0, data.time.length - 1));
-    this.show(0);
-  }
-
-  play() {
-    if (!this.data || this.data.time.length < 2) return;
-    if (this.frame >= this.data.time.length - 1) this.frame = 0;
-    this.playing = true;
-    this.playButton.textContent = "Pause";
-    this.playButton.setAttribute("aria-pressed", "true");
-    const perFrame = (LOOP_SECONDS * 1000) / this.data.time.length;
-    let last = performance.now();
-    let carry = 0;
-    const tick = (now) => {
-      if (!this.playing) return;
-      carry += now - last;
-      last = now;
-      const steps = Math.floor(carry / perFrame);
-      if (steps > 0) {
-        carry -= steps * perFrame;
-        const next = this.frame + steps;
-        if (next >= this.data.time.length - 1) {
-          this.show(this.data.time.length - 1);
-          this.pause();
-          return;
-        }
-        this.show(next);
-      }
-      requestAnimationFrame(tick);
-    };
-    requestAnimationFrame(tick);
-  }
-
-  pause() {
-    this.playing = false;
-    this.playButton.textContent = "Play";
-    this.playButton.setAttribute("aria-pressed", "false");
-  }
-
-  show(k) {
-    this.frame = k;
-    this.slider.value = String(k);
-    const t = this.data.time[k];
-    const text = `t = ${short(t)} s (frame ${k + 1} of ${this.data.time.length})`;
-    this.slider.setAttribute("aria-valuetext", text);
-    this.readout.textContent = text;
-    this.draw();
+    this.player.setTimes(data.time);
   }
 
   draw() {
