@@ -12,11 +12,20 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
-from playwright.sync_api import Browser, ConsoleMessage, Page, sync_playwright
+from playwright.sync_api import (
+    Browser,
+    BrowserContext,
+    ConsoleMessage,
+    Page,
+    expect,
+    sync_playwright,
+)
 
 from sedlab.engine import MPI_ROOT_ENV
 from tests.server.signin import PASSWORD, enrol, sign_in
@@ -191,3 +200,65 @@ def new_page(browser: Browser, service: Service) -> Iterator[Callable[..., Page]
     for ctx in contexts:
         ctx.close()
     assert not problems, problems
+
+
+# A finished run of many grains of many sizes, for the 3D view and the accessibility check.
+GRAINS_3D = 150  # the web tests' service takes no more (SEDLAB_MAX_GRAINS)
+SCENE_3D = {
+    "particles": {
+        "count": GRAINS_3D,
+        "diameter": {"distribution": "uniform", "min": 8e-4, "max": 2e-3},
+    },
+    "domain": {"size": [0.05, 0.05, 0.02]},
+    "fluid": {"depth": 0.02},
+    "initial": {"placement": "random", "velocity": [0.1, 0, 0], "velocity_spread": 0.05},
+    "time": {"duration": 0.1},
+    "output": {"interval": 0.005},
+}
+EXERCISE_3D = "colliding-grains"
+RUN_3D_SECONDS = 30
+
+
+@dataclass
+class ShownRun:
+    """A signed-in page of its own (its context's cookies) and the finished run it shows."""
+
+    page: Page
+    run: dict[str, Any]
+    context: BrowserContext
+    problems: list[str]
+
+    def show(self, service: Service) -> None:
+        """The exercise's page, freshly loaded, showing the run's result."""
+        page = self.page
+        page.goto(f"{service.url}/#{EXERCISE_3D}")
+        page.reload()
+        page.locator(f'#history-table tr[data-run="{self.run["id"]}"]').get_by_role(
+            "button"
+        ).click()
+        expect(page.locator("#result-message")).to_contain_text("The run finished.")
+
+
+@pytest.fixture(scope="session")
+def grains_run(browser: Browser, service: Service) -> Iterator[ShownRun]:
+    ctx = browser.new_context(viewport={"width": 1280, "height": 1000})
+    page = ctx.new_page()
+    problems: list[str] = []
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.on("console", lambda m: problems.append(m.text) if console_error(m) else None)
+    page.set_default_timeout(15_000)
+    sign_in_page(page, service, "vera")
+    expect(page.locator("#who")).to_have_text("Signed in as vera")
+    r = page.request.post(
+        f"{service.url}/api/runs",
+        data={"scene": SCENE_3D, "label": "150 grains in 3D", "exercise": EXERCISE_3D},
+        headers=csrf_header(page),
+    )
+    assert r.status == 202, r.text()
+    run = r.json()
+    deadline = time.monotonic() + RUN_3D_SECONDS
+    while page.request.get(f"{service.url}/api/runs/{run['id']}").json()["status"] != "succeeded":
+        assert time.monotonic() < deadline, f"the run did not finish in {RUN_3D_SECONDS} s"
+        page.wait_for_timeout(200)
+    yield ShownRun(page, run, ctx, problems)
+    ctx.close()

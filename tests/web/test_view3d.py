@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import base64
 import io
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -19,31 +18,15 @@ from matplotlib import image
 from playwright.sync_api import Browser, Page, expect
 
 from server.app import THREE_DIR
-from tests.web.conftest import Service, csrf_header, sign_in_page, wait_until
+from tests.web.conftest import (
+    GRAINS_3D,
+    Service,
+    ShownRun,
+    wait_until,
+)
 
-GRAINS = 150  # the web tests' service takes no more (SEDLAB_MAX_GRAINS)
+GRAINS = GRAINS_3D
 STORED = 21  # 0.1 s at output.interval 0.005 s
-SCENE = {
-    "particles": {
-        "count": GRAINS,
-        "diameter": {"distribution": "uniform", "min": 8e-4, "max": 2e-3},
-    },
-    "domain": {"size": [0.05, 0.05, 0.02]},
-    "fluid": {"depth": 0.02},
-    "initial": {"placement": "random", "velocity": [0.1, 0, 0], "velocity_spread": 0.05},
-    "time": {"duration": 0.1},
-    "output": {"interval": 0.005},
-}
-EXERCISE = "colliding-grains"
-RUN_SECONDS = 30
-
-
-def show_run(page: Page, service: Service, run_id: str) -> None:
-    """The exercise's page, freshly loaded, showing the run's result."""
-    page.goto(f"{service.url}/#{EXERCISE}")
-    page.reload()
-    page.locator(f'#history-table tr[data-run="{run_id}"]').get_by_role("button").click()
-    expect(page.locator("#result-message")).to_contain_text("The run finished.")
 
 
 def picture(page: Page) -> np.ndarray:
@@ -57,30 +40,12 @@ def changed(a: np.ndarray, b: np.ndarray) -> int:
     return int((np.abs(a - b).max(axis=2) > 24).sum())
 
 
-@pytest.fixture(scope="module")
-def world(browser: Browser, service: Service) -> Iterator[dict[str, Any]]:
-    ctx = browser.new_context(viewport={"width": 1280, "height": 1000})
-    page = ctx.new_page()
-    problems: list[str] = []
-    page.on("pageerror", lambda e: problems.append(str(e)))
-    page.set_default_timeout(15_000)
-    sign_in_page(page, service, "vera")
-    expect(page.locator("#who")).to_have_text("Signed in as vera")
-    r = page.request.post(
-        f"{service.url}/api/runs",
-        data={"scene": SCENE, "label": "150 grains in 3D", "exercise": EXERCISE},
-        headers=csrf_header(page),
-    )
-    assert r.status == 202, r.text()
-    run = r.json()
-    deadline = time.monotonic() + RUN_SECONDS
-    while page.request.get(f"{service.url}/api/runs/{run['id']}").json()["status"] != "succeeded":
-        assert time.monotonic() < deadline, f"the run did not finish in {RUN_SECONDS} s"
-        page.wait_for_timeout(200)
-    show_run(page, service, run["id"])
-    yield {"page": page, "run": run, "ctx": ctx}
-    ctx.close()
-    assert not problems, problems
+@pytest.fixture
+def world(grains_run: ShownRun, service: Service) -> Iterator[dict[str, Any]]:
+    """The run's result on show, afresh; the page's script errors fail the test."""
+    grains_run.show(service)
+    yield {"page": grains_run.page, "run": grains_run.run, "ctx": grains_run.context}
+    assert not grains_run.problems, grains_run.problems
 
 
 def test_three_is_served_from_the_service(service: Service) -> None:
@@ -166,7 +131,7 @@ def test_without_three_the_view_says_so(
     problems: list[str] = []
     page.on("pageerror", lambda e: problems.append(str(e)))
     page.route("**/vendor/three/**", lambda route: route.fulfill(status=404, body="not here"))
-    show_run(page, service, world["run"]["id"])
+    ShownRun(page, world["run"], ctx, problems).show(service)
     page.get_by_text("Show the grains in 3D").click()
     status = page.locator("#view3d .view3d-status")
     expect(status).to_contain_text("needs the three.js library, which is not installed")
