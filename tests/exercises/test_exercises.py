@@ -194,22 +194,27 @@ def test_every_open_field_extreme_is_accepted_by_the_engine() -> None:
 # measures for the many-grain scenes, and above a single grain's per-step cost. Wall-clock times
 # of the presets are measured by bench/presets.py, never asserted here.
 STATED_SECONDS_PER_PARTICLE_STEP = 5e-7
+SWEEP_SHARE = 20  # a timing study's point runs this fraction of its steps
 
 
 @pytest.mark.parametrize("ex", EXERCISES, ids=lambda e: e["id"])
 def test_preset_runs_and_its_work_fits_its_stated_time(ex: dict[str, Any], tmp_path: Path) -> None:
     ranks = ex.get("run", {}).get("ranks", 1)
     scene = ex["preset"]
-    if "sweep" in ex:  # a timing study: its largest point on the most ranks of the machine
+    share = 1
+    if "sweep" in ex:  # a timing study: its largest point on the most ranks of the machine, for
+        # a part of its steps (sized to outweigh mpirun's start-up: test_timing_grid.py)
         scene = json.loads(json.dumps(scene))
         set_key(scene, "particles.count", max(ex["sweep"]["grains"]))
+        share = SWEEP_SHARE
+        set_key(scene, "time.duration", get_key(scene, "time.duration") / share)
         ranks = 2
     code, err = engine_run(
         scene, ranks, timeout=max(120, ex["expected_seconds"] * 10), out=tmp_path
     )
     assert code == 0, err
     timing = json.loads((tmp_path / "timing.json").read_text())
-    work = timing["particles"] * timing["steps"] / ranks
+    work = timing["particles"] * timing["steps"] * share / ranks
     assert work * STATED_SECONDS_PER_PARTICLE_STEP < ex["expected_seconds"], (
         f"{ex['id']}: {work:.3g} particle-steps per rank do not fit {ex['expected_seconds']} s"
     )

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import re
 import xml.etree.ElementTree as ET
 import zipfile
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-from playwright.sync_api import Page, expect
+from playwright.sync_api import Page, Route, expect
 
 from tests.web.conftest import Service, sign_in_page, wait_until
 
@@ -327,6 +328,17 @@ def test_phone_screen_keyboard_and_labels(
     shot(page, "11-phone-result")
 
 
+def short_sweep(route: Route) -> None:
+    """The page's sweep request with the preset's 0.2 s cut to 0.01 s: the exercise's duration is
+    sized for speedup, far too long for a test of the table (the page sends the rest as it is)."""
+    body = route.request.post_data_json
+    if route.request.method == "POST" and body:
+        body["scene"]["time"]["duration"] = 0.01
+        route.continue_(post_data=json.dumps(body))
+    else:
+        route.continue_()
+
+
 def test_a_timing_sweep_gives_its_table_and_speedup_chart(
     new_page: Callable[..., Page], service: Service, shot: Callable[[Page, str], Path]
 ) -> None:
@@ -347,6 +359,7 @@ def test_a_timing_sweep_gives_its_table_and_speedup_chart(
     page.get_by_label("Grain counts").fill("50, 100")
     page.get_by_label("Runs per point").fill("1")
     expect(page.locator("#sweep-count")).to_contain_text("This sweep is 4 runs")
+    page.route("**/api/sweeps", short_sweep)
     page.get_by_role("button", name="Run the sweep").click()
     expect(page.locator("#sweep-status")).to_contain_text("Running:")
     expect(page.locator("#sweep-status")).to_have_text(

@@ -1,0 +1,67 @@
+"""The timing exercises' default sweeps are sized to show speedup on a 2-core machine: at their
+largest grain count on 2 ranks each rank's share of the work takes longer in the engine than
+mpirun's start-up around it, and the work is shared evenly. Work is counted (grain-steps, force
+evaluations); the only times are the engine's seconds per grain-step and the start-up, compared
+as a ratio measured in the same test."""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import pytest
+
+from sedlab.exercises import set_key
+from server.sweeps import scene_for
+from tests.exercises.test_exercises import CATALOG, engine_run
+
+TIMING = ["parallel-timing", "amdahl-scaling"]
+# the grid is sized for about 2 (engine seconds per rank over start-up) on a quiet machine
+ENGINE_OVER_LAUNCH = 1.0
+SHARE = 5  # the 1-rank measurement runs a fifth of the steps (grains settle: later steps cost more)
+
+
+def run(scene: dict[str, Any], ranks: int, out: Path) -> tuple[dict[str, Any], float]:
+    """timing.json of a run and the seconds the whole launch took, mpirun included."""
+    start = time.monotonic()
+    code, err = engine_run(scene, ranks, out=out)
+    elapsed = time.monotonic() - start
+    assert code == 0, err
+    return json.loads((out / "timing.json").read_text()), elapsed
+
+
+@pytest.mark.parametrize("exercise", TIMING)
+def test_the_default_grid_outweighs_the_start_up(exercise: str, tmp_path: Path) -> None:
+    ex = CATALOG.get(exercise)
+    assert ex is not None
+    grid = ex["sweep"]
+    grains = max(grid["grains"])
+    # the largest point as the sweep builds it (the box grows with the grains when scaled)
+    point = SimpleNamespace(scene=ex["preset"], box=grid.get("box", "fixed"))
+    scene = scene_for(point, grains, "replicated")  # type: ignore[arg-type]
+    duration = scene["time"]["duration"]
+
+    short = copy.deepcopy(scene)
+    set_key(short, "time.duration", duration / SHARE)
+    one, _ = run(short, 1, tmp_path / "one")
+    per_grain_step = one["wall_seconds"] / (one["particles"] * one["steps"])
+    steps = one["steps"] * SHARE  # the preset's steps
+
+    tiny = copy.deepcopy(scene)
+    set_key(tiny, "time.duration", 20 * one["dt"])
+    two, elapsed = run(tiny, 2, tmp_path / "two")
+    launch = elapsed - two["wall_seconds"]
+    # each rank moves its half of the grains: half the force evaluations of one rank per step
+    per_step = [t["counters"]["force_evaluations"] / t["steps"] for t in (one, two)]
+    assert per_step[1] == pytest.approx(per_step[0] / 2, rel=0.01), per_step
+
+    engine = grains * steps / 2 * per_grain_step  # each rank's share, in engine seconds
+    assert engine > ENGINE_OVER_LAUNCH * launch, (
+        f"{exercise}: {grains} grains x {steps} steps on 2 ranks is {engine:.2g} s of engine "
+        f"time per rank ({per_grain_step * 1e9:.3g} ns per grain-step) against {launch:.2g} s "
+        f"of start-up: lengthen time.duration"
+    )
