@@ -367,6 +367,15 @@ def test_a_timing_sweep_gives_its_table_and_speedup_chart(
     )
     rows = page.locator("#sweep-timing tbody tr")
     expect(rows).to_have_count(4)
+    # at 1280 px the whole table, its Note column included, lies inside its card
+    widths = page.evaluate(
+        "['sweep-timing', 'sweep'].map((id) => document.getElementById(id).getBoundingClientRect()"
+        ".right)"
+    )
+    shot(page, "12-sweep-table")
+    assert widths[0] <= widths[1], (
+        f"the table's right edge at {widths[0]} px, the card's {widths[1]}"
+    )
     expect(page.locator("#sweep-timing caption")).to_contain_text("This machine has 2 cores")
     headers = page.locator("#sweep-timing thead th")
     for name in ["Wall time, median (s)", "Speedup", "Efficiency", "Karp-Flatt", "Comm. (s)"]:
