@@ -1,17 +1,12 @@
 // Read the model: the engine lines that use a parameter, in a read-only code view. The lines
 // come from GET /api/model (computed by the service from engine/src), the text from
 // GET /api/model/files/NAME.
+import * as api from "./api.js";
 import { el } from "./form.js";
 
 const CONTEXT = 2; // lines shown around each range of uses
 let model = null;
 const files = new Map();
-
-async function getJson(url) {
-  const r = await fetch(url, { credentials: "same-origin" });
-  if (!r.ok) throw new Error(`${url} answered ${r.status}`);
-  return r.json();
-}
 
 function styles() {
   if (document.querySelector("link[data-code-view]")) return;
@@ -19,14 +14,14 @@ function styles() {
 }
 
 export async function parameterUses(key) {
-  model ??= getJson("/api/model");
+  model ??= api.model();
   const m = await model;
   return m.parameters.find((p) => p.key === key) || null;
 }
 
 function sourceLines(name) {
   if (!files.has(name)) {
-    files.set(name, getJson(`/api/model/files/${encodeURIComponent(name)}`).then((j) => j.lines));
+    files.set(name, api.modelFile(name).then((j) => j.lines));
   }
   return files.get(name);
 }

@@ -1,5 +1,6 @@
 // The timing sweep of an exercise (ranks x grain counts x modes x repeats): its form, its
 // progress, its timing table and its speedup and efficiency charts, drawn from the table.
+import * as api from "./api.js";
 import { formatG, short } from "./format.js";
 import { el } from "./form.js";
 import { figureLinks, linePlot, savableFigure } from "./plot.js";
@@ -111,9 +112,8 @@ class SweepField {
 }
 
 export class SweepPanel {
-  // api: the page's fetch helper; $: getElementById.
-  constructor(api, $) {
-    this.api = api;
+  // $: getElementById.
+  constructor($) {
     this.$ = $;
     this.timer = null;
     this.sweep = null;
@@ -144,9 +144,9 @@ export class SweepPanel {
     this.count();
     // carry on with this exercise's latest sweep (after a reload, say)
     try {
-      const mine = (await this.api("/api/sweeps")).filter((s) => s.label.startsWith(`${ex.id}:`));
+      const mine = (await api.sweeps()).filter((s) => s.label.startsWith(`${ex.id}:`));
       const last = mine.at(-1);
-      if (last && this.exercise === ex) this.follow(await this.api(last.links.self));
+      if (last && this.exercise === ex) this.follow(await api.sweepNow(last));
     } catch {
       /* no sweeps yet, or the service is busy: the form is there */
     }
@@ -193,7 +193,7 @@ export class SweepPanel {
     $("sweep-error").textContent = "";
     $("sweep-submit").disabled = true;
     try {
-      const sweep = await this.api("/api/sweeps", { method: "POST", body });
+      const sweep = await api.submitSweep(body);
       this.follow(sweep);
     } catch (e) {
       const errors = e.body?.errors || [];
@@ -219,7 +219,7 @@ export class SweepPanel {
     const ex = this.exercise;
     const tick = async () => {
       try {
-        const now = await this.api(sweep.links.self);
+        const now = await api.sweepNow(sweep);
         if (this.exercise !== ex) return;
         this.render(now);
         if (now.status === "running") this.timer = setTimeout(tick, POLL_MS);
@@ -238,7 +238,7 @@ export class SweepPanel {
     this.$("sweep-cancel").disabled = true;
     this.$("sweep-status").textContent = "Cancelling...";
     try {
-      await this.api(this.sweep.links.cancel, { method: "DELETE" });
+      await api.cancelSweep(this.sweep);
     } catch (e) {
       this.$("sweep-status").textContent = `Could not cancel: ${e.message}`;
     }

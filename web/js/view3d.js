@@ -2,6 +2,7 @@
 // smooth), the box, the bed and an arrow along the flow; a time slider, play and pause, and
 // camera buttons (also the arrow keys, + and - on the picture). three.js is Debian's
 // libjs-three, served by the service; where it is missing the view says so.
+import * as api from "./api.js";
 import { short } from "./format.js";
 import { colourKey, grainColours, viridis } from "./plot.js";
 import { FramePlayer } from "./player.js";
@@ -116,14 +117,14 @@ export class View3D {
   }
 
   // Shows run `run` (loads three.js and the run's frames the first time).
-  async open(run, api) {
+  async open(run) {
     if (this.runId === run.id) return this.loading;
     this.runId = run.id;
-    this.loading = this.load(run, api);
+    this.loading = this.load(run);
     return this.loading;
   }
 
-  async load(run, api) {
+  async load(run) {
     this.player.pause();
     this.controls.hidden = true;
     this.say("Loading the 3D view...");
@@ -139,7 +140,7 @@ export class View3D {
     }
     let data;
     try {
-      data = await api(`/api/runs/${run.id}/frames`);
+      data = await api.frames(run.id);
     } catch (e) {
       this.say(`No frames to show in 3D: ${e.message}.`);
       return;
