@@ -8,7 +8,6 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from fastapi.routing import APIRoute
 from fastapi.testclient import TestClient
 
 from server.app import create_app
@@ -104,7 +103,8 @@ def requests(w: dict[str, Any]) -> dict[str, tuple[str, str, dict[str, Any]]]:
 
 
 # routes with a parameter that are not a student's things: courses (instructors only, tested in
-# test_auth and test_lti), the public course page, the exercises, the static files
+# test_auth and test_lti), the public course page, the exercises, the engine's source, the static
+# files
 NOT_OWNED = {
     "/api/courses/{course}",
     "/api/courses/{course}/public",
@@ -120,16 +120,19 @@ NOT_OWNED = {
     "/api/courses/{course}/gradebook/{name}",
     "/api/exercises/{exercise_id}",
     "/api/exercises/{exercise_id}/scene",
+    "/api/model/files/{name}",  # the engine's own sources, the same for all: test_model
     "/{path}",
 }
 
 
 def test_every_route_with_an_id_is_covered(world: dict[str, Any]) -> None:
+    """Every route of the OpenAPI document with an id in its path (the app's own route list
+    holds included routers, not their routes, in this FastAPI version)."""
     covered = {k.split(" ")[-1] for k in requests(world)}
-    for route in world["lab"].app.routes:
-        if isinstance(route, APIRoute) and "{" in route.path:
-            path = route.path.replace(":path}", "}")
-            assert path in covered or path in NOT_OWNED, f"{route.path} is not checked here"
+    with_ids = [p for p in world["lab"].app.openapi()["paths"] if "{" in p]
+    assert len(with_ids) > 20, with_ids  # the document is read, so the loop below checks something
+    missing = [p for p in with_ids if p not in covered and p not in NOT_OWNED]
+    assert missing == [], f"not checked here: {missing}"
 
 
 @pytest.mark.parametrize("intruder", ["ben", "other", "geo_teacher"])
