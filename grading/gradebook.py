@@ -185,12 +185,13 @@ def feedback_html(
     levels: dict[str, dict[str, str]] | None = None,
     bank: dict[str, Any] | None = None,
     summary_link: str = "../summary.html",
+    summary_text: str = "Class summary",
 ) -> str:
     e = html.escape
     who = g.student.get("name", "")
     parts = [f"<h1>Feedback for {e(who)}</h1>"]
     if summary_link:
-        parts.append(f'<p><a href="{e(summary_link, True)}">Class summary</a></p>')
+        parts.append(f'<p><a href="{e(summary_link, True)}">{e(summary_text)}</a></p>')
     parts.append(
         f"<p>Exercise: {e(g.exercise or 'unknown')}. Submission: {e(g.source)}"
         + (f", submitted {e(g.submitted)}" if g.submitted else "")

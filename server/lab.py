@@ -8,6 +8,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from grading.gradebook import load_comments
 from server.accounts import Accounts
 from server.backends import Backend, HostfileBackend, LocalBackend, SlurmBackend
 from server.checks import Checks
@@ -81,7 +82,8 @@ class Lab:
         engine = Engine(settings.sedsim, settings.check_seconds)
         runner = Runner(store, backend, settings)
         s = settings
-        reports = Reports(s.var_dir / "reports", store, s.runs_dir)
+        bank = load_comments(s.comment_bank)
+        reports = Reports(s.var_dir / "reports", store, s.runs_dir, bank)
         return cls(
             settings=settings,
             store=store,

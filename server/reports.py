@@ -28,6 +28,7 @@ from grading.gradebook import (
     from_json,
     gradebook_csv,
     levels_of,
+    load_comments,
     summary_data,
     to_json,
 )
@@ -101,11 +102,19 @@ def bundle_from_zip(data: bytes) -> tuple[dict[str, Any], dict[str, bytes]]:
     return item.bundle.report, item.bundle.files
 
 
+# where a feedback page served by the lab links back to: the reports page (the class for an
+# instructor, their own reports for a student)
+REPORTS_PAGE = ("/report.html", "Back to the reports page")
+
+
 class Reports:
-    def __init__(self, root: Path, runs: Store, runs_dir: Path) -> None:
+    def __init__(
+        self, root: Path, runs: Store, runs_dir: Path, bank: dict[str, Any] | None = None
+    ) -> None:
         self.root = root
         self.runs = runs
         self.runs_dir = runs_dir
+        self.bank = load_comments() if bank is None else bank
         root.mkdir(parents=True, exist_ok=True)
 
     def _db(self) -> AbstractContextManager[sqlite3.Connection]:
@@ -312,7 +321,7 @@ class Reports:
                         json.dumps(
                             {"report": r["id"], "verify_sample": verify_sample, **to_json(g)}
                         ),
-                        feedback_html(g, levels),
+                        feedback_html(g, levels, self.bank, *REPORTS_PAGE),
                     ),
                 )
             grades.append(g)

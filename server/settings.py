@@ -58,6 +58,11 @@ class Settings(BaseSettings):
         "/api/reports/bundle): a 20 MiB bundle as a zip, or its figures in base64 JSON",
     )
     progress_interval_seconds: float = Field(default=0.25, gt=0)
+    comment_bank: Path = Field(
+        default=REPO / "grading" / "comments.json",
+        description="the feedback pages' comment bank (JSON per criterion and level, as "
+        "grading/comments.json)",
+    )
     min_free_bytes: int = Field(
         default=256 * 1024 * 1024,
         ge=0,

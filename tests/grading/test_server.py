@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import html
 import io
 import zipfile
 from collections.abc import Iterator
@@ -12,6 +13,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
+from grading.gradebook import load_comments
 from server.app import create_app
 from tests.grading.classgen import EXERCISE, base_scene, good_values
 from tests.server.conftest import Lab, make_settings
@@ -135,5 +137,9 @@ def test_submit_versions_grade_override(lab: Lab, tmp_path: Path) -> None:
     assert lab.client.post("/api/courses/lab/release", headers=TEACHER).status_code == 201
     page = lab.client.get(f"/api/reports/{rid}/feedback", headers=ann)
     assert page.status_code == 200 and "figures shown in class" in page.text
+    assert '<a href="/report.html">' in page.text  # back to the page it came from, no dead link
+    bank = load_comments()
+    banked = [x["text"] for levels in bank.values() for level in levels.values() for x in level]
+    assert any(html.escape(t) in page.text for t in banked), "the comment bank's words are used"
     book = lab.client.get("/api/reports/gradebook.csv", headers=TEACHER)
     assert book.status_code == 200 and "Total" in book.text.splitlines()[0]
