@@ -633,7 +633,14 @@ function stateLine(release) {
 
 const when = (t) => new Date(t * 1000).toLocaleString();
 
-function decisionForm(row) {
+// The bank's comments for this report's criteria at their levels, to pick and then edit.
+function bankList(g, bank, listId) {
+  const texts = g.criteria.flatMap((c) =>
+    ((bank[c.id] || {})[String(c.score)] || []).map((x) => `${c.id}: ${x.text}`));
+  return el("datalist", { id: listId }, ...texts.map((t) => el("option", { value: t })));
+}
+
+function decisionForm(row, bank) {
   const g = row.grade;
   const name = g.student.name || row.owner;
   const id = (k) => `review-${row.id}-${k}`;
@@ -642,8 +649,9 @@ function decisionForm(row) {
   const form = el("form", { "aria-label": `Decide the held report of ${name}` },
     el("fieldset", { class: "override" },
       el("legend", { class: "visually-hidden" }, `Decide the held report of ${name}`),
-      el("label", { for: id("comment") }, "Comment (kept in the audit log)",
-        el("input", { id: id("comment"), name: "comment", required: true, minlength: 3, maxlength: 2000 })),
+      el("label", { for: id("comment") }, "Comment (kept in the audit log; pick one from the comment bank and edit it, or write your own)",
+        el("input", { id: id("comment"), name: "comment", list: id("bank"), required: true, minlength: 3, maxlength: 2000 })),
+      bankList(g, bank, id("bank")),
       el("button", { name: "decision", value: "accept" }, "Accept the grader's scores"),
       el("button", { name: "decision", value: "keep", class: "secondary" }, "Keep held"),
       el("label", { for: id("criterion") }, "Criterion", crit),
@@ -696,7 +704,7 @@ async function showReview() {
       el("td", {}, el("ul", {}, ...row.release.reasons.map((x) => el("li", {}, x))),
         ...decided.map((d) => el("p", { class: "hint" },
           `${d.decision} by ${d.by}, ${when(d.created)}: ${d.comment}`))),
-      el("td", {}, decisionForm(row))));
+      el("td", {}, decisionForm(row, data.comment_bank || {}))));
   }
 }
 

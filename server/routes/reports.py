@@ -414,9 +414,9 @@ def _regrade(reports: Reports, report_id: str) -> dict[str, Any] | None:
 
 
 @router.get("/courses/{course}/review", tags=["instructor"])
-def review_queue(t: TaughtDep) -> dict[str, Any]:
-    """The course's held reports to decide, every report's release state, and what a release
-    would send now."""
+def review_queue(t: TaughtDep, reports: ReportsDep) -> dict[str, Any]:
+    """The course's held reports to decide, every report's release state, what a release would
+    send now, and the comment bank (per criterion and level) to pick a decision's comment from."""
     course, listed, releases = t.course, t.listed, t.releases
     rows = [
         {
@@ -437,6 +437,7 @@ def review_queue(t: TaughtDep) -> dict[str, Any]:
         "queue": [row for row in rows if row["release"]["state"] == "held"],
         "reports": rows,
         "last_release": history[0] if history else None,
+        "comment_bank": reports.bank,
     }
 
 

@@ -9,6 +9,7 @@ import io
 import zipfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -61,6 +62,11 @@ def _draft(
             }
         ],
     }
+
+
+def bank_texts(bank: dict[str, Any]) -> set[str]:
+    """Every comment of a comment bank (criterion -> level -> [{when, text}])."""
+    return {x["text"] for levels in bank.values() for level in levels.values() for x in level}
 
 
 def test_submit_versions_grade_override(lab: Lab, tmp_path: Path) -> None:
@@ -138,8 +144,7 @@ def test_submit_versions_grade_override(lab: Lab, tmp_path: Path) -> None:
     page = lab.client.get(f"/api/reports/{rid}/feedback", headers=ann)
     assert page.status_code == 200 and "figures shown in class" in page.text
     assert '<a href="/report.html">' in page.text  # back to the page it came from, no dead link
-    bank = load_comments()
-    banked = [x["text"] for levels in bank.values() for level in levels.values() for x in level]
+    banked = bank_texts(load_comments())
     assert any(html.escape(t) in page.text for t in banked), "the comment bank's words are used"
     book = lab.client.get("/api/reports/gradebook.csv", headers=TEACHER)
     assert book.status_code == 200 and "Total" in book.text.splitlines()[0]

@@ -20,6 +20,8 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from grading.grade import catalog
+from grading.gradebook import load_comments
+from tests.grading.test_server import bank_texts
 from tests.server.signin import PASSWORD, first_sign_in
 from tests.server.test_releases import draft, unread_png_draft
 from tests.web.conftest import TEACHER_TOKEN, Service
@@ -103,7 +105,11 @@ def test_review_and_release_from_the_page(
 
     # the held report: decided after a look, unreleased until the next release
     held = queue.first
-    held.get_by_label("Comment (kept in the audit log)").fill("the PNG's axes are labelled")
+    comment = held.get_by_label("Comment (kept in the audit log")
+    picks = held.locator("datalist option").evaluate_all("os => os.map(o => o.value)")
+    bank = load_comments()
+    assert picks and all(p.split(": ", 1)[1] in bank_texts(bank) for p in picks), picks
+    comment.fill(picks[0] + " The PNG's axes are labelled.")  # picked from the bank, then edited
     held.get_by_role("button", name="Accept the grader's scores").click()
     expect(teacher.locator("#release-status")).to_have_text(
         re.compile(
