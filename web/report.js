@@ -1,4 +1,6 @@
 // The report builder (students) and the class grading view (instructor). No build step.
+import { request, useBearer } from "./js/api.js";
+
 const $ = (sel) => document.querySelector(sel);
 let EXERCISE = new URLSearchParams(location.search).get("exercise") || "single-grain-study";
 const TOKEN_KEY = "sedlab_instructor";
@@ -9,17 +11,8 @@ let runs = [];
 let hand = null; // the exercise's hand-in: its texts, open fields, runs or sweeps (GET /api/reports/evidence)
 const series = [];
 
-function csrfToken() {
-  const m = document.cookie.match(/(?:^|;\s*)sedlab_csrf=([^;]*)/);
-  return m ? decodeURIComponent(m[1]) : "";
-}
-
-function api(path, options = {}) {
-  const headers = { ...(options.headers || {}) };
-  if (token) headers.Authorization = `Bearer ${token}`;
-  else if ((options.method || "GET").toUpperCase() !== "GET") headers["X-CSRF-Token"] = csrfToken();
-  return fetch(path, { credentials: "same-origin", ...options, headers });
-}
+const api = request; // the one client (js/api.js), answering fetch's Response
+useBearer(token);
 
 function postJSON(path, body) {
   return api(path, { method: "POST", headers: { "Content-Type": "application/json" },
@@ -178,6 +171,7 @@ async function whoami() {
 
 function forgetToken() {
   token = "";
+  useBearer(token);
   sessionStorage.removeItem(TOKEN_KEY);
 }
 
@@ -759,6 +753,7 @@ function wire() {
     ev.preventDefault();
     token = new FormData(ev.target).get("token").trim();
     sessionStorage.setItem(TOKEN_KEY, token);
+    useBearer(token);
     ev.target.reset();
     await show();
   });

@@ -1,6 +1,8 @@
-// The one client of the service: the fetch wrapper (the session cookie, the CSRF header on every
-// change, JSON in and out, ApiError with the service's detail) and a function for each /api/...
-// call the lab page makes. The routes are described in web/README.md.
+// The one client of the service: the fetch wrapper (the session cookie and the CSRF header on
+// every change, or an instructor's bearer token; JSON in and out, ApiError with the service's
+// detail) and a function for each /api/... call the lab page makes. The report page
+// (report.js) uses request(), the raw Response, for its downloads. The routes are described in
+// web/README.md.
 
 export class ApiError extends Error {
   constructor(status, body) {
@@ -16,16 +18,27 @@ function csrfToken() {
   return m ? decodeURIComponent(m[1]) : "";
 }
 
-export async function api(path, options = {}) {
-  const init = { credentials: "same-origin", ...options };
+let bearer = ""; // an instructor token typed on the report page, in place of the session cookie
+
+export function useBearer(token) {
+  bearer = token || "";
+}
+
+// One request as fetch answers it (the caller reads r.ok, r.json(), r.blob()).
+export function request(path, options = {}) {
   const headers = { ...(options.headers || {}) };
-  if ((init.method || "GET").toUpperCase() !== "GET") headers["X-CSRF-Token"] = csrfToken();
+  if (bearer) headers.Authorization = `Bearer ${bearer}`;
+  else if ((options.method || "GET").toUpperCase() !== "GET") headers["X-CSRF-Token"] = csrfToken();
+  return fetch(path, { credentials: "same-origin", ...options, headers });
+}
+
+export async function api(path, options = {}) {
+  const init = { ...options };
   if (init.body !== undefined) {
-    headers["Content-Type"] = "application/json";
+    init.headers = { ...(init.headers || {}), "Content-Type": "application/json" };
     init.body = JSON.stringify(init.body);
   }
-  init.headers = headers;
-  const r = await fetch(path, init);
+  const r = await request(path, init);
   let body = null;
   try {
     body = await r.json();
