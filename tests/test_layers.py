@@ -52,3 +52,33 @@ def test_exit_codes_match_the_engine_header() -> None:
             name, value = line.strip().rstrip(",").split("=")
             codes[name.strip().removeprefix("EXIT_")] = int(value)
     assert codes == {e.name: e.value for e in Exit}
+
+
+ENGINE = ROOT / "engine" / "src"
+
+
+def includes(path: Path) -> set[str]:
+    """The headers a C file includes, by name ("mpi.h", "grains.h")."""
+    found: set[str] = set()
+    for line in path.read_text().splitlines():
+        words = line.replace("#", " # ", 1).split()
+        if words[:2] == ["#", "include"] and len(words) > 2:
+            found.add(words[2].strip('<>"'))
+    return found
+
+
+def test_engine_rooms_include_one_way() -> None:
+    """comm.c alone talks to MPI and knows no grains; grains know neither comm nor the
+    decomposition (which packs them for comm)."""
+    files = sorted(ENGINE.glob("*.[ch]"))
+    assert [p.name for p in files if "mpi.h" in includes(p)] == ["comm.c"]
+    for name in ("comm.c", "comm.h"):
+        assert not includes(ENGINE / name) & {"grains.h", "decomposition.h"}, name
+    for name in ("grains.c", "grains.h"):
+        assert not includes(ENGINE / name) & {"comm.h", "decomposition.h"}, name
+
+
+def test_the_include_walk_sees_an_include(tmp_path: Path) -> None:
+    bad = tmp_path / "x.c"
+    bad.write_text('#include <mpi.h>\n#  include "grains.h"\n/* #include "no.h" */\n')
+    assert includes(bad) == {"mpi.h", "grains.h"}

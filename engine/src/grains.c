@@ -6,27 +6,10 @@
 
 #include "errors.h"
 
-/* Every per-grain array with its element size and whether it holds a force constant (derived
- * from diameter and density), so that one loop serves alloc, grow, copy and reorder. */
-#define GRAIN_FIELDS(g)                                                                          \
-    {(void **)&(g)->id, sizeof *(g)->id, false}, {(void **)&(g)->x, sizeof(double), false},     \
-        {(void **)&(g)->y, sizeof(double), false}, {(void **)&(g)->z, sizeof(double), false},   \
-        {(void **)&(g)->vx, sizeof(double), false}, {(void **)&(g)->vy, sizeof(double), false}, \
-        {(void **)&(g)->vz, sizeof(double), false},                                             \
-        {(void **)&(g)->wx, sizeof(double), false}, {(void **)&(g)->wy, sizeof(double), false}, \
-        {(void **)&(g)->wz, sizeof(double), false},                                             \
-        {(void **)&(g)->image_x, sizeof(int32_t), false},                                       \
-        {(void **)&(g)->image_y, sizeof(int32_t), false},                                       \
-        {(void **)&(g)->diameter, sizeof(double), false},                                       \
-        {(void **)&(g)->density, sizeof(double), false},                                        \
-        {(void **)&(g)->radius, sizeof(double), true}, {(void **)&(g)->mass, sizeof(double), true}, \
-        {(void **)&(g)->stokes_rate, sizeof(double), true},                                     \
-        {(void **)&(g)->quad_rate, sizeof(double), true},                                       \
-        {(void **)&(g)->re_per_speed, sizeof(double), true},                                    \
-        {(void **)&(g)->lift_factor, sizeof(double), true},                                     \
-        {(void **)&(g)->body_az, sizeof(double), true},                                         \
-        {(void **)&(g)->magnus_factor, sizeof(double), true},                                   \
-        {(void **)&(g)->spin_rate, sizeof(double), true}
+/* Every per-grain array with its element size and whether it holds a force constant, so that
+ * one loop serves alloc, grow, copy and reorder. */
+#define FIELD_ENTRY(type, name, flags) {(void **)&(g)->name, sizeof *(g)->name, ((flags) & GF_CONSTANT) != 0},
+#define FIELDS_OF_G {GRAIN_FIELDS(FIELD_ENTRY)} /* of the Grains *g in scope */
 
 typedef struct Field {
     void **ptr;
@@ -56,7 +39,7 @@ void grains_reserve(Grains *g, size_t capacity)
         empty_memory(m + g->capacity * CONTACT_MEMORY, (capacity - g->capacity) * CONTACT_MEMORY);
         g->memory = m;
     }
-    Field fields[] = {GRAIN_FIELDS(g)};
+    Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
         void *p = realloc(*fields[k].ptr, capacity * fields[k].size);
         if (!p) die(EXIT_INTERNAL, "out of memory for %zu grains", capacity);
@@ -79,7 +62,7 @@ void grains_copy(Grains *g, size_t to, size_t from)
     if (g->memory)
         memcpy(g->memory + to * CONTACT_MEMORY, g->memory + from * CONTACT_MEMORY,
                CONTACT_MEMORY * sizeof *g->memory);
-    Field fields[] = {GRAIN_FIELDS(g)};
+    Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
         char *base = *fields[k].ptr;
         memcpy(base + to * fields[k].size, base + from * fields[k].size, fields[k].size);
@@ -88,7 +71,7 @@ void grains_copy(Grains *g, size_t to, size_t from)
 
 void grains_free(Grains *g)
 {
-    Field fields[] = {GRAIN_FIELDS(g)};
+    Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) free(*fields[k].ptr);
     free(g->memory);
     memset(g, 0, sizeof *g);
@@ -99,7 +82,7 @@ void grains_reorder(Grains *g, const size_t *order, size_t n)
     size_t n_own = g->n_own;
     char *scratch = malloc(n_own * sizeof(double));
     if (!scratch) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
-    Field fields[] = {GRAIN_FIELDS(g)};
+    Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
         /* alike grains read their constants from slot 0 and every slot holds the same */
         if (fields[k].constant && g->constants_mask == 0) continue;

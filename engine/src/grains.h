@@ -20,6 +20,46 @@ typedef struct ContactMemory {
     double shear[3];
 } ContactMemory;
 
+/* Every per-grain array: X(type, name, flags), flags saying which messages between ranks
+ * carry it (decomposition.c packs them from this table; every value travels as a double, which
+ * holds ids and image counts exactly) and whether it is a force constant, derived from
+ * diameter and density (forces.c). GF_SPIN fields travel in the state, halo and refresh only
+ * when the grains turn (Grains.spinning); a migrant carries every field that is not derived. */
+enum GrainFieldFlags {
+    GF_STATE = 1,    /* replicated mode: the state every rank gathers after each step */
+    GF_HALO = 2,     /* domain mode: a halo copy (what the contacts read) */
+    GF_REFRESH = 4,  /* domain mode: a halo copy's refresh between regroups */
+    GF_MIGRANT = 8,  /* domain mode: a grain handed to its new owner, and the gather to rank 0 */
+    GF_SPIN = 16,
+    GF_CONSTANT = 32,
+};
+#define GF_MOTION (GF_STATE | GF_HALO | GF_REFRESH | GF_MIGRANT)
+#define GRAIN_FIELDS(X)                                                                          \
+    X(int64_t, id, GF_HALO | GF_MIGRANT)                                                         \
+    X(double, x, GF_MOTION) /* m, centre position */                                            \
+    X(double, y, GF_MOTION)                                                                      \
+    X(double, z, GF_MOTION)                                                                      \
+    X(double, vx, GF_MOTION) /* m/s */                                                           \
+    X(double, vy, GF_MOTION)                                                                     \
+    X(double, vz, GF_MOTION)                                                                     \
+    X(double, wx, GF_MOTION | GF_SPIN) /* rad/s, angular velocity */                             \
+    X(double, wy, GF_MOTION | GF_SPIN)                                                           \
+    X(double, wz, GF_MOTION | GF_SPIN)                                                           \
+    X(int32_t, image_x, GF_STATE | GF_MIGRANT) /* periodic images crossed */                     \
+    X(int32_t, image_y, GF_STATE | GF_MIGRANT)                                                   \
+    X(double, diameter, GF_MIGRANT) /* m */                                                      \
+    X(double, density, GF_MIGRANT)  /* kg/m^3 */                                                 \
+    /* force constants per grain (see forces.h) */                                               \
+    X(double, radius, GF_CONSTANT | GF_HALO) /* m */                                             \
+    X(double, mass, GF_CONSTANT | GF_HALO)   /* kg, rho_s V */                                   \
+    X(double, stokes_rate, GF_CONSTANT)  /* 1/s: 3 pi mu d / m_eff */                            \
+    X(double, quad_rate, GF_CONSTANT)    /* 1/m: (1/2) rho_f (pi/4) d^2 / m_eff, x Cd |u|: 1/s */ \
+    X(double, re_per_speed, GF_CONSTANT) /* s/m: rho_f d / mu, times |u| gives Re */             \
+    X(double, lift_factor, GF_CONSTANT)  /* 1/m: (1/2) CL rho_f (pi/4) d^2 / m_eff */            \
+    X(double, body_az, GF_CONSTANT)      /* m/s^2: (weight + buoyancy) / m_eff along z */        \
+    X(double, magnus_factor, GF_CONSTANT) /* (pi/8) rho_f d^3 / m_eff; x omega x u: m/s^2 */     \
+    X(double, spin_rate, GF_CONSTANT)     /* 1/s: viscous decay rate of the spin */
+
 typedef struct Grains {
     size_t n;                 /* grains held: this rank's own, then its halo copies */
     size_t n_own;             /* the first n_own are advanced here (domain mode); else n */
@@ -35,23 +75,9 @@ typedef struct Grains {
     /* CONTACT_MEMORY per grain when contacts keep a history (soft contacts with friction),
      * else NULL; moved with the grains (reorder, copy, migration), never sent to halo copies */
     ContactMemory *memory;
-    int64_t *id;
-    double *x, *y, *z;        /* m, centre position */
-    double *vx, *vy, *vz;     /* m/s */
-    double *wx, *wy, *wz;     /* rad/s, angular velocity */
-    int32_t *image_x, *image_y; /* periodic images crossed */
-    double *diameter;         /* m */
-    double *density;          /* kg/m^3 */
-    /* force constants per grain (see forces.h) */
-    double *radius;           /* m */
-    double *mass;             /* kg, rho_s V */
-    double *stokes_rate;      /* 1/s: 3 pi mu d / m_eff */
-    double *quad_rate;        /* 1/m: (1/2) rho_f (pi/4) d^2 / m_eff, times Cd |u| gives 1/s */
-    double *re_per_speed;     /* s/m: rho_f d / mu, times |u| gives Re */
-    double *lift_factor;      /* 1/m: (1/2) CL rho_f (pi/4) d^2 / m_eff */
-    double *body_az;          /* m/s^2: (weight + buoyancy) / m_eff along z */
-    double *magnus_factor;    /* s^0: (pi/8) rho_f d^3 / m_eff; times omega x u gives m/s^2 */
-    double *spin_rate;        /* 1/s: viscous decay rate of the spin */
+#define GRAIN_ARRAY(type, name, flags) type *name;
+    GRAIN_FIELDS(GRAIN_ARRAY)
+#undef GRAIN_ARRAY
 } Grains;
 
 void grains_alloc(Grains *g, size_t n);

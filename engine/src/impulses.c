@@ -5,7 +5,7 @@
 #include <string.h>
 
 #include "errors.h"
-#include "parallel.h"
+#include "comm.h"
 
 /* A grain of a cluster while its impulses are resolved. */
 typedef struct Body {
@@ -206,7 +206,7 @@ static int by_id(const void *pa, const void *pb)
  * each grain once, resolved alike on every rank; kicks for this rank's grains (im->mine). */
 static void gather_clusters(Impulses *im, const ContactLaw *law, const Grains *g)
 {
-    const size_t total = par_allgather_doubles(im->send, im->sent, &im->recv, &im->recv_capacity);
+    const size_t total = comm_allgather_doubles(im->send, im->sent, &im->recv, &im->recv_capacity);
     const size_t records = total / RECORD;
     if (records == 0) return;
     double **order = malloc(records * sizeof *order);
@@ -255,7 +255,7 @@ static void gather_clusters(Impulses *im, const ContactLaw *law, const Grains *g
 const Kick *impulses_resolve(Impulses *im, const ContactLaw *law, const Grains *g,
                              const Touch *t, size_t n, size_t lo, size_t hi, size_t *count)
 {
-    const bool several = par_size() > 1;
+    const bool several = comm_size() > 1;
     im->kicks = 0, im->sent = 0, im->mine_count = 0;
     if (n == 0 && !several) {
         *count = 0;

@@ -10,7 +10,7 @@
  *
  * A cluster's result depends only on its pairs and its grains' state, never on which rank
  * holds them: a cluster that reaches a grain this rank does not advance (a halo copy, or
- * another rank's share) is sent to every rank (par_allgather_doubles), which resolves every
+ * another rank's share) is sent to every rank (comm_allgather_doubles), which resolves every
  * such cluster alike and keeps what its own grains get. A rank always lists every pair of its
  * own grains, so the gathered pairs hold each such cluster whole. */
 #ifndef SEDSIM_IMPULSES_H

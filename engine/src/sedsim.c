@@ -15,13 +15,14 @@
 #include <string.h>
 
 #include "collide.h"
+#include "comm.h"
+#include "decomposition.h"
 #include "errors.h"
 #include "forces.h"
 #include "grains.h"
 #include "integrate.h"
 #include "kernels.h"
 #include "output.h"
-#include "parallel.h"
 #include "params.h"
 #include "scene.h"
 #include "scene_init.h"
@@ -160,7 +161,7 @@ typedef struct Run {
 static const Grains *all_grains(Run *r)
 {
     if (!r->domain) return &r->grains;
-    par_gather_grains(&r->grains, &r->everyone);
+    decomp_gather_grains(&r->grains, &r->everyone);
     return &r->everyone;
 }
 
@@ -217,10 +218,10 @@ static int write_frame(Run *r, long step)
     double t0 = wall_now();
     const Grains *all = all_grains(r);
     int err = 0;
-    if (par_rank() == 0) err = output_frame(r->output, all, step, step * r->scene->dt);
+    if (comm_rank() == 0) err = output_frame(r->output, all, step, step * r->scene->dt);
     r->frames++;
     timer_add(T_OUTPUT, t0);
-    return par_bcast_int(err);
+    return comm_bcast_int(err);
 }
 
 /* A progress line, after the frames so far are flushed: a reader that sees "progress step=K"
@@ -228,7 +229,7 @@ static int write_frame(Run *r, long step)
  * frame's write. */
 static void progress(const Run *r, long step)
 {
-    if (par_rank() != 0 || r->progress_stride <= 0) return;
+    if (comm_rank() != 0 || r->progress_stride <= 0) return;
     if (step % r->progress_stride != 0 && step != r->steps) return;
     double t0 = wall_now();
     output_flush(r->output);
@@ -248,7 +249,7 @@ static void cell_range(const Run *r, double *x_lo, double *x_hi)
  * constants. */
 static void migrate(Run *r)
 {
-    size_t first_new = par_migrate(&r->grains, &r->slab);
+    size_t first_new = decomp_migrate(&r->grains, &r->slab);
     forces_grain_constants(r->scene, &r->grains, first_new, r->grains.n_own);
 }
 
@@ -261,8 +262,8 @@ static void regroup(Run *r)
     cell_range(r, &x_lo, &x_hi);
     if (r->domain) migrate(r);
     collider_sort_grains(&r->collider, g, x_lo, x_hi);
-    if (r->domain) par_exchange_halo(g, &r->slab);
-    else par_share(g->n, par_rank(), &r->lo, &r->hi);
+    if (r->domain) decomp_exchange_halo(g, &r->slab);
+    else decomp_share(g->n, comm_rank(), &r->lo, &r->hi);
 }
 
 /* After the advance: share the new state (replicated) or refresh the halos (domain); regroup
@@ -270,12 +271,12 @@ static void regroup(Run *r)
 static void exchange(Run *r, bool regroup_due)
 {
     const bool collide = r->collider.model != COLLIDE_NONE;
-    if (par_size() > 1) { /* the ranks are in step since the checks' reduction */
+    if (comm_size() > 1) { /* the ranks are in step since the checks' reduction */
         double t0 = wall_now();
-        if (!r->domain) par_allgather_state(&r->grains);
-        else if (collide && !regroup_due) par_refresh_halo_finish(&r->grains, true);
+        if (!r->domain) decomp_allgather_state(&r->grains);
+        else if (collide && !regroup_due) decomp_refresh_halo_finish(&r->grains, true);
         else {
-            par_refresh_halo_finish(&r->grains, false);
+            decomp_refresh_halo_finish(&r->grains, false);
             migrate(r);
         }
         timer_add(T_TRANSFER, t0);
@@ -340,11 +341,11 @@ static int run_steps(Run *r)
         advanced_range(r, &lo, &hi);
         r->stepper.physics.time = (double)(step - 1) * r->scene->dt;
         AdvanceResult res = collide_and_advance(r, lo, hi, x_lo, x_hi);
-        if (r->domain && collide && par_size() > 1) {
+        if (r->domain && collide && comm_size() > 1) {
             /* the halo copies' new state is sent now: it passes while the ranks wait for one
              * another in the checks' reduction (exchange() receives it) */
             double t0 = wall_now();
-            par_refresh_halo_start(g, &r->slab);
+            decomp_refresh_halo_start(g, &r->slab);
             timer_add(T_TRANSFER, t0);
         }
 
@@ -353,23 +354,23 @@ static int run_steps(Run *r)
          * grains came since the regroup), and the extremes of the streamwise velocity */
         double check[5] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
                            res.max_step, res.vx_max, -res.vx_min};
-        if (par_size() > 1) { /* the step's first collective: here every rank waits for the
+        if (comm_size() > 1) { /* the step's first collective: here every rank waits for the
                                   slowest, and the five numbers themselves take microseconds */
             double t0 = wall_now();
-            par_max_doubles(check, 5);
+            comm_max_doubles(check, 5);
             timer_add(T_WAIT, t0);
         }
         const bool blown_up = check[1] > -INFINITY;
         const bool too_fast = collide && check[0] * r->scene->dt > 0.25 * r->min_diameter;
-        if (blown_up || too_fast) par_refresh_halo_finish(g, false); /* before the reports' messages */
+        if (blown_up || too_fast) decomp_refresh_halo_finish(g, false); /* before the reports' messages */
         if (blown_up) {
-            if (!r->domain) par_allgather_state(g);
+            if (!r->domain) decomp_allgather_state(g);
             const Grains *all = all_grains(r);
-            if (par_rank() == 0) report_blowup(r, all, step, (int64_t)(-check[1]));
+            if (comm_rank() == 0) report_blowup(r, all, step, (int64_t)(-check[1]));
             return EXIT_BLOWUP;
         }
         if (too_fast) {
-            if (par_rank() == 0) report_fast_collisions(r, step, check[0]);
+            if (comm_rank() == 0) report_fast_collisions(r, step, check[0]);
             return EXIT_BLOWUP;
         }
         bool regroup_due = collide && collider_moved(&r->collider, check[2]);
@@ -381,7 +382,7 @@ static int run_steps(Run *r)
         exchange(r, regroup_due);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;
-        if ((step & r->poll_mask) == 0 && par_rank() == 0) output_poll(r->output);
+        if ((step & r->poll_mask) == 0 && comm_rank() == 0) output_poll(r->output);
         r->steps_done = step;
         progress(r, step);
     }
@@ -392,7 +393,7 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
 {
     enum { PER_RANK = 17 };
     const Collider *col = &r->collider;
-    const ParTraffic *sent = par_traffic();
+    const CommTraffic *sent = comm_traffic();
     double mine[PER_RANK] = {timer_seconds[T_ADVANCE] + timer_seconds[T_COLLIDE],
                              timer_seconds[T_WAIT], timer_seconds[T_TRANSFER],
                              timer_seconds[T_OUTPUT], wall, (double)col->contacts_total,
@@ -401,10 +402,10 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
                              timer_seconds[T_SETUP], sent->messages, sent->message_bytes,
                              sent->gathers, sent->gathered_bytes, sent->reductions,
                              col->impulses ? (double)impulses_cluster_pairs(col->impulses) : 0.0};
-    int size = par_size();
-    double *all = par_rank() == 0 ? malloc(sizeof mine * (size_t)size) : NULL;
-    par_gather_doubles(mine, PER_RANK, all);
-    if (par_rank() != 0) return NULL;
+    int size = comm_size();
+    double *all = comm_rank() == 0 ? malloc(sizeof mine * (size_t)size) : NULL;
+    comm_gather_doubles(mine, PER_RANK, all);
+    if (comm_rank() != 0) return NULL;
 
     static const char *const status[] = {"done", "internal-error", "bad-input", "blowup", "output-error"};
     cJSON *t = cJSON_CreateObject();
@@ -571,11 +572,11 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
     }
     if (c->model == COLLIDE_SOFT && c->law.friction > 0.0) {
         grains_enable_memory(g);
-        if (s->parallel_mode == MODE_REPLICATED && par_size() > 1)
+        if (s->parallel_mode == MODE_REPLICATED && comm_size() > 1)
             diag_add(d, "parallel.mode", "replicated on %d ranks cannot keep the tangential springs "
                      "of soft contacts with friction (collisions.friction = %g), which move with the "
                      "grains; allowed: parallel.mode=domain, one rank, or collisions.friction=0",
-                     par_size(), s->collision_friction);
+                     comm_size(), s->collision_friction);
     }
 
     r->steps = (long)llround(s->duration / s->dt);
@@ -585,9 +586,9 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
     r->progress_stride = s->progress_lines > 0 ? (long)ceil((double)r->steps / s->progress_lines) : 0;
     if (r->progress_stride < 1 && s->progress_lines > 0) r->progress_stride = 1;
 
-    int size = par_size(), rank = par_rank();
+    int size = comm_size(), rank = comm_rank();
     r->domain = s->parallel_mode == MODE_DOMAIN && size > 1;
-    par_share(g->n, rank, &r->lo, &r->hi);
+    decomp_share(g->n, rank, &r->lo, &r->hi);
     if (!r->domain) return d->count;
 
     double width = s->domain_size[0] / size;
@@ -635,8 +636,9 @@ static void print_summary(const Run *r, const char *outdir, double wall, int cod
 /* Exit on every rank with `code` after rank 0 printed the diagnostics. */
 static int finish(int code, const Diag *d)
 {
-    if (par_rank() == 0 && d && d->count) diag_print(d, stderr);
-    par_finalize();
+    if (comm_rank() == 0 && d && d->count) diag_print(d, stderr);
+    decomp_free();
+    comm_finalize();
     return code;
 }
 
@@ -649,8 +651,8 @@ int main(int argc, char **argv)
     /* --help, --schema, --version, --check and bad arguments need no MPI: answer them without
      * starting it (the job service checks every scene this way) */
     const int answer_only = args.help || args.schema || args.version || args.check || diag.count;
-    if (!answer_only) par_init(&argc, &argv);
-    const int root = par_rank() == 0;
+    if (!answer_only) comm_init(&argc, &argv);
+    const int root = comm_rank() == 0;
 
     if (args.help || args.schema || args.version) {
         if (root && args.help) usage(stdout), params_print_help(stdout);
@@ -702,7 +704,7 @@ int main(int argc, char **argv)
 
     char outdir[4096] = "";
     if (!diag.count && root) choose_outdir(&args, outdir, sizeof outdir, &diag);
-    if (par_bcast_int(diag.count) != 0) return finish(EXIT_BAD_INPUT, &diag);
+    if (comm_bcast_int(diag.count) != 0) return finish(EXIT_BAD_INPUT, &diag);
 
     if (setup_run(&run, &scene, &diag) != 0) return finish(EXIT_BAD_INPUT, &diag);
 
@@ -717,7 +719,7 @@ int main(int argc, char **argv)
     }
     free(scene_json);
     free(physics_json);
-    if (!par_bcast_int(opened)) return finish(EXIT_OUTPUT, NULL);
+    if (!comm_bcast_int(opened)) return finish(EXIT_OUTPUT, NULL);
 
     double t_start = wall_now();
     int code = run_steps(&run);
