@@ -1,6 +1,11 @@
 #include "contact.h"
 
 #include <math.h>
+#include <stddef.h>
+
+#define CONTACT_LAW_NAME(value, name, law) name,
+const char *const contact_law_names[] = {CONTACT_LAWS(CONTACT_LAW_NAME) NULL};
+#undef CONTACT_LAW_NAME
 
 /* The clipped contact from overlap 0 at speed 1 with omega0 = 1: x'' = -x - 2 zeta x'. It ends
  * at the first t > 0 where x + 2 zeta x' = 0 (its duration); the restitution is -x'(t) there. */

@@ -11,6 +11,21 @@
 #include <math.h>
 #include <stdbool.h>
 
+/* The contact laws between grains: X(enum value, the name collisions.model takes, evaluator).
+ * The list gives enum CollisionModel, contact_law_names (the parameter table's choices) and
+ * collide.c's dispatch to the evaluator <evaluator>_pair. A new law is a line here and its
+ * evaluator in collide.c (the impulse or force itself below). */
+#define CONTACT_LAWS(X)                                                                          \
+    X(COLLIDE_NONE, "none", none)                                                                \
+    X(COLLIDE_HARD, "hard-sphere", hard)                                                         \
+    X(COLLIDE_SOFT, "soft", soft)
+
+#define CONTACT_LAW_ENUM(value, name, law) value,
+enum CollisionModel { CONTACT_LAWS(CONTACT_LAW_ENUM) };
+#undef CONTACT_LAW_ENUM
+/* the names, in enum order and NULL-terminated */
+extern const char *const contact_law_names[];
+
 typedef struct ContactLaw {
     double restitution;            /* normal e */
     double friction;               /* Coulomb mu; 0: frictionless (no torque, no spin) */

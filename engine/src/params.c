@@ -19,7 +19,6 @@ static const char *const drag_choices[] = {"none", "constant", "stokes", "schill
 static const char *const bed_choices[] = {"none", "flat", "rough", "lattice", NULL};
 static const char *const top_choices[] = {"wall", "open", NULL};
 static const char *const placement_choices[] = {"point", "random", "lattice", "list", NULL};
-static const char *const collision_choices[] = {"none", "hard-sphere", "soft", NULL};
 static const char *const search_choices[] = {"cells", "all-pairs", NULL};
 static const char *const distribution_choices[] = {"fixed", "uniform", "normal", "lognormal", NULL};
 static const char *const integrator_choices[] = {"euler", "nsv", "verlet", "rk4", "exponential",
@@ -132,7 +131,7 @@ const ParamSpec param_table[] = {
     INT("bed.seed", "1", 0, 2147483647, bed_seed,
         "seed of the rough bed's random layer (same seed, same bed)"),
 
-    CHOICE("collisions.model", "\"hard-sphere\"", collision_choices, collision_model,
+    CHOICE("collisions.model", "\"hard-sphere\"", contact_law_names, collision_model,
            "grain-grain collisions: none, hard-sphere (an impulse along the line of centres for "
            "touching, approaching pairs), soft (linear spring-dashpot contact)"),
     NUM("collisions.restitution", "", "0.9", 0, 1, collision_restitution,

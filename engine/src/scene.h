@@ -6,6 +6,8 @@
 #ifndef SEDSIM_SCENE_H
 #define SEDSIM_SCENE_H
 
+#include "contact.h" /* enum CollisionModel */
+
 #include <stdbool.h>
 
 /* Choice lists: the order must match the choice strings in params.c. */
@@ -15,7 +17,6 @@ enum DragLaw { DRAG_NONE, DRAG_CONSTANT, DRAG_STOKES, DRAG_SCHILLER_NAUMANN };
 enum BedKind { BED_NONE, BED_FLAT, BED_ROUGH, BED_LATTICE };
 enum TopKind { TOP_WALL, TOP_OPEN };
 enum Placement { PLACE_POINT, PLACE_RANDOM, PLACE_LATTICE, PLACE_LIST };
-enum CollisionModel { COLLIDE_NONE, COLLIDE_HARD, COLLIDE_SOFT };
 enum CollisionSearch { SEARCH_CELLS, SEARCH_ALL_PAIRS };
 enum DistributionKind { DIST_FIXED, DIST_UNIFORM, DIST_NORMAL, DIST_LOGNORMAL };
 

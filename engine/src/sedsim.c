@@ -397,7 +397,7 @@ static char *timing_json(const Run *r, const Scene *s, cJSON *physics, double wa
     double mine[PER_RANK] = {timer_seconds[T_ADVANCE] + timer_seconds[T_COLLIDE],
                              timer_seconds[T_WAIT], timer_seconds[T_TRANSFER],
                              timer_seconds[T_OUTPUT], wall, (double)col->contacts_total,
-                             (double)col->rebuilds, col->max_overlap_seen,
+                             (double)col->list.rebuilds, col->max_overlap_seen,
                              timer_seconds[T_ADVANCE], timer_seconds[T_COLLIDE],
                              timer_seconds[T_SETUP], sent->messages, sent->message_bytes,
                              sent->gathers, sent->gathered_bytes, sent->reductions,
@@ -593,7 +593,7 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
 
     double width = s->domain_size[0] / size;
     r->slab = (Slab){rank * width, rank == size - 1 ? s->domain_size[0] : (rank + 1) * width,
-                     s->domain_size[0], 1.001 * c->reach};
+                     s->domain_size[0], 1.001 * c->list.reach};
     if (width < 2.0 * r->slab.halo)
         diag_add(d, "parallel.mode", "domain: %d ranks cut domain.size x = %g m into slabs of %g m, "
                  "narrower than twice a grain diameter plus the neighbour-list skin (%g m); "
@@ -601,7 +601,7 @@ static int setup_run(Run *r, const Scene *s, Diag *d)
                  "parallel.mode=replicated", size, s->domain_size[0], width, 2.0 * r->slab.halo,
                  (int)floor(s->domain_size[0] / (2.0 * r->slab.halo)));
     if (d->count) return d->count;
-    c->periodic_x = false;
+    c->list.periodic_x = false;
     r->stepper.wrap_x = false;
     /* keep this slab's grains (positions start inside the box; wrap the rest first) */
     size_t kept = 0;
