@@ -1,11 +1,12 @@
 /* params.h: the one table of every scene parameter (name, type, unit, default, limits, help).
  *
- * Parsing a scene file, command-line overrides, range checks, `sedsim --help` and
- * `sedsim --schema` (JSON Schema with units) all read this table; nothing else lists the
- * parameters. */
+ * Parsing a scene file and command-line overrides with their range checks (scene_load.h), the
+ * u(z) table (profile_table.h), `sedsim --help` and `sedsim --schema` (schema.h) all read this
+ * table; nothing else lists the parameters. */
 #ifndef SEDSIM_PARAMS_H
 #define SEDSIM_PARAMS_H
 
+#include <stdbool.h>
 #include <stddef.h>
 
 #include "diag.h"
@@ -32,16 +33,16 @@ extern const int param_count;
 
 typedef struct cJSON cJSON;
 
-/* Builds a scene from the table's defaults, then `preset` (a NULL-terminated list of
- * "key.path=value" that changes defaults, or NULL), then the scene file (NULL for none), then
- * the command-line overrides ("key.path=value", the value as JSON or a bare word). Fills
- * `resolved` (caller frees with cJSON_Delete) with the full scene as JSON. Returns the number
- * of errors added to `d`; on errors the scene is not to be used. */
-int scene_load(Scene *scene, cJSON **resolved, const char *const *preset, const char *scene_path,
-               int n_overrides, char *const *overrides, Diag *d);
-
-void params_print_help(FILE *out);
-void params_print_schema(FILE *out);
+/* The row of a key ("fluid.depth"), or NULL. */
+const ParamSpec *param_find(const char *key);
+/* Whether `prefix` is a section (a.b) above some key. */
+bool param_is_section(const char *prefix);
+/* What a row allows, as the messages, --help and the page word it ("0 to 1 m"). */
+void param_range_text(const ParamSpec *s, char *buf, size_t n);
+/* What a value of the type is, in words ("a list of 3 numbers"). */
+const char *param_type_name(ParamType t);
+/* The names of a P_DIST's distributions, index = enum DistributionKind, NULL-terminated. */
+extern const char *const distribution_choices[];
 
 /* The choice name of an enum value, e.g. choice_name("forces.drag", DRAG_STOKES). */
 const char *choice_name(const char *key, int value);

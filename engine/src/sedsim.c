@@ -24,6 +24,8 @@
 #include "kernels.h"
 #include "output.h"
 #include "params.h"
+#include "scene_load.h"
+#include "schema.h"
 #include "scene.h"
 #include "scene_init.h"
 #include "timers.h"

@@ -29,6 +29,7 @@
 #include "../src/integrate.h"
 #include "../src/params.h"
 #include "../src/scene_init.h"
+#include "../src/scene_load.h"
 
 enum { N_CACHED = 4096, N_MEMORY = 1000000 };
 
