@@ -134,8 +134,8 @@ HOT_INLINE double blend(int when, double a, double b)
 /* The same in single precision (forces.precision=single), with the terms a single needs:
  *   ln x: x = m 2^e with m in [sqrt(1/2), sqrt(2)), ln m = 2 atanh s, s = (m - 1)/(m + 1),
  *         |s| <= 0.1716, to s^9 (truncation 2e-9 relative); no table: on AVX2 every lane's
- *         table read is a scalar load, which cost the eight lanes of a single what the four of
- *         a double cost (the force loop in single was no faster than in double on Zen 3)
+ *         table read is a scalar load, which would cost the eight lanes of a single what the
+ *         four of a double cost (bench/results/engine_notes.md)
  *   e^y:  |r| <= ln 2 / 2, Taylor series to r^7 (truncation 6e-9 relative)
  * They run twice as many grains per vector operation as the double ones. */
 

@@ -6,7 +6,7 @@
  *                 as JSON) and "physics" (what was switched on). Each frame is flushed as it is
  *                 written, so a killed run keeps what it wrote.
  *   csv/trajectory.K.csv  one file per frame when output.csv is on (ParaView reads the series)
- *   timing.json   written by sedsim.c at the end */
+ *   timing.json   written at the end (run.c) */
 #ifndef SEDSIM_OUTPUT_H
 #define SEDSIM_OUTPUT_H
 

@@ -32,8 +32,8 @@ typedef struct Run {
     long steps, frame_stride, progress_stride;
     long poll_mask;          /* steps between looks at the clock for frames kept too long,
                                 less one (a power of two: no division in the loop): every step
-                                of a large scene, every 64th of a small one (a look costs tens
-                                of ns, a step of one grain a few hundred) */
+                                of a large scene, every 64th of a small one, where a look
+                                would cost more than the step (bench/results/engine_notes.md) */
     size_t lo, hi;           /* replicated: the share this rank advances */
     long frames;
     long steps_done;         /* the last step completed */

@@ -157,7 +157,7 @@ static void advanced_range(const Run *r, size_t *lo, size_t *hi)
 
 /* Collisions and the advance of grains lo..hi-1: every contact of the step found from the state
  * at its start and its kicks added, then every grain advanced. The collisions read only the
- * list entries and the few pairs due to be looked at (see Collider.bucket), so the grains'
+ * list entries and the few pairs due to be looked at (see neighbours.h), so the grains'
  * state is streamed through once, by the advance. */
 static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_lo, double x_hi)
 {
@@ -236,7 +236,7 @@ int run_steps(Run *r)
         bool regroup_due = collide && collider_moved(&r->collider, check[2]);
         /* the next step's drift: the middle of this step's streamwise velocities, the same on
          * every rank. Grains carried by the flow then rebuild the list only as they move apart
-         * from one another (in the bench scene, half as often) */
+         * from one another (bench/results/engine_notes.md) */
         const double mid_vx = 0.5 * (check[3] - check[4]);
         r->stepper.drift_x = isfinite(mid_vx) ? mid_vx * r->scene->dt : 0.0;
         exchange(r, regroup_due);
