@@ -98,9 +98,10 @@ for c in "${cases[@]}"; do
   fi
   mkdir -p "$digest/$name"
   echo "$rc" >"$digest/$name/exit"
-  # the finishing line names the wall time, mpirun its job id: keep everything else
+  # the finishing line names the wall time, mpirun its job id and which rank failed first:
+  # keep everything else
   for stream in stdout stderr; do
-    sed -E 's/ in [0-9.e+-]+ s wall/ in _ s wall/; s/\[\[[0-9]+,/[[JOB,/; s#'"$work"'#WORK#g' \
+    sed -E 's/ in [0-9.e+-]+ s wall/ in _ s wall/; s/\[\[[0-9]+,([0-9]+)\],[0-9]+\]/[[JOB,\1],RANK]/; s#'"$work"'#WORK#g' \
       "$work/$name.$stream" >"$digest/$name/$stream"
   done
   [ -d "$out" ] && "$py" "$here/scripts/bit_identity_dump.py" "$out" "$digest/$name"
