@@ -1,5 +1,6 @@
 // Form fields made from the engine's schema (`sedsim --schema`) and an exercise's field list,
-// and the checks of a typed value, worded as the engine words them (engine/src/params.c).
+// and the checks of a typed value, worded as the engine words them (engine/src/scene_load.c;
+// the range text from params.c).
 import { engineJson, formatG, quoted } from "./format.js";
 
 const NUMBER_TEXT = /^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$/;
@@ -182,7 +183,7 @@ export function distributionParts(kind) {
 }
 
 // A distribution typed into its sub-form: `raw` is {distribution, mean, std, min, max} of
-// texts. The engine's checks (store_distribution in engine/src/params.c) in its words; the
+// texts. The engine's checks (store_distribution in engine/src/scene_load.c) in its words; the
 // refused part is named as `component`.
 function checkDistribution(spec, raw) {
   const kind = raw.distribution;
