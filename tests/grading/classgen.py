@@ -3,7 +3,8 @@
 Each profile says what a student did (which parameters, which values, what figures, what text)
 and which scores the rubric's wording gives that (the reasoning is in each profile's `why`).
 Scenes start from the exercise's own preset (read from exercises/), so nothing is retyped; the
-engine runs each distinct scene once per test session (cached by the scene's hash).
+engine runs each distinct scene once (cached by the scene's hash), and the class is built once
+per test session however many xdist workers use it (tests/grading/conftest.py).
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ def good_values(key: str, n: int = 4) -> list[Any]:
     if spec == "vz":
         return [[0.2, 0, vz] for vz in (0.05, 0.15, 0.3, 0.45)][:n]
     return list(spec)[:n]
+
+
+def engine_digest() -> str:
+    """The built engine's hash: what is made from its runs is shared only for the same binary."""
+    return hashlib.sha256(SEDSIM.read_bytes()).hexdigest()[:16]
 
 
 class Engine:

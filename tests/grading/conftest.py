@@ -1,4 +1,5 @@
-"""Fixtures: the class of bundles made once per session from real engine runs."""
+"""Fixtures: the class of bundles made once per test session (across xdist workers) from real
+engine runs."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from grading.bundle import Bundle
-from tests.grading.classgen import SEDSIM, Engine, Profile, make_class
+from tests.grading.classgen import SEDSIM, Engine, Profile, engine_digest, make_class, profiles
+from tests.session_cache import once_per_session
 
 
 @pytest.fixture(scope="session")
@@ -18,8 +20,17 @@ def engine(tmp_path_factory: pytest.TempPathFactory) -> Engine:
 
 
 @pytest.fixture(scope="session")
-def klass(engine: Engine) -> list[tuple[Profile, Bundle]]:
-    return make_class(engine)
+def klass(
+    engine: Engine, tmp_path_factory: pytest.TempPathFactory, worker_id: str
+) -> list[tuple[Profile, Bundle]]:
+    """The class, built by the first worker that needs it; the others read its bundles (profiles
+    hold functions, so they are matched again by name)."""
+
+    def build() -> list[tuple[str, Bundle]]:
+        return [(p.name, b) for p, b in make_class(engine)]
+
+    bundles = dict(once_per_session(tmp_path_factory, worker_id, f"class-{engine_digest()}", build))
+    return [(p, bundles[p.name]) for p in profiles()]
 
 
 @pytest.fixture(scope="session")

@@ -15,14 +15,22 @@ from grading.bundle import Bundle, Item
 from grading.checks import Grade
 from grading.grade import Override, apply_overrides, catalog, grade_bundle, grade_items
 from grading.gradebook import IDENTITY, gradebook_csv
-from tests.grading.classgen import ROOT, Profile, profiles
+from tests.grading.classgen import ROOT, Profile, engine_digest, profiles
+from tests.session_cache import once_per_session
 
 
 @pytest.fixture(scope="module")
-def graded(klass: list[tuple[Profile, Bundle]]) -> dict[str, Grade]:
-    """The whole class graded as an instructor does: every run re-run, integrity class-wide."""
-    grades = grade_items([Item(p.name, b) for p, b in klass], catalog(), verify_sample=1)
-    return {g.source: g for g in grades}
+def graded(
+    klass: list[tuple[Profile, Bundle]], tmp_path_factory: pytest.TempPathFactory, worker_id: str
+) -> dict[str, Grade]:
+    """The whole class graded as an instructor does: every run re-run, integrity class-wide
+    (once per session: the first xdist worker whose tests need it grades, the others read it)."""
+
+    def grade() -> dict[str, Grade]:
+        grades = grade_items([Item(p.name, b) for p, b in klass], catalog(), verify_sample=1)
+        return {g.source: g for g in grades}
+
+    return once_per_session(tmp_path_factory, worker_id, f"graded-{engine_digest()}", grade)
 
 
 def exported(g: Grade) -> tuple[int | None, ...]:
