@@ -17,8 +17,10 @@ from tests.server import signin
 
 # A short run: 0.05 s simulated, 51 frames, under a second of wall time with mpirun's start.
 SHORT = {"time": {"duration": 0.05}}
-# Runs for minutes unless stopped (1e8 steps), writing a frame every 0.5 s of simulated time.
-LONG = {"time": {"duration": 1000, "dt": 1e-5}, "output": {"interval": 0.5}}
+# Runs for minutes unless stopped (1e8 steps), writing a frame every 0.5 s of simulated time and
+# a progress line every 1e4 steps (the most the engine allows), so that a test waiting for a step
+# count goes on as soon as the run reaches it (the default 100 lines come 1e6 steps apart).
+LONG = {"time": {"duration": 1000, "dt": 1e-5}, "output": {"interval": 0.5, "progress": 10_000}}
 TEACHER_TOKEN = "teacher-secret"
 TEACHER = {"Authorization": f"Bearer {TEACHER_TOKEN}"}
 # Passes the engine's check (allowed past euler's stability limit), then blows up at step 4
