@@ -27,7 +27,7 @@ from pathlib import Path
 import h5py
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, SEDSIM, mpi_env  # noqa: E402
+from common import RESULTS, SEDSIM, mpi_env, render  # noqa: E402
 
 REPEATS = 3
 TARGET_SECONDS = 0.5  # issue 15: 1e5 frames of one grain within 0.5 s of output
@@ -89,6 +89,30 @@ def run_once(keys: list[str], frames: int) -> dict[str, float]:
         }
 
 
+def markdown(rows: list[dict], cores: int | None, machine: str, load: float) -> str:
+    """output_speed.md from the measured rows (batched first, every frame flushed second)."""
+    table = []
+    for r in rows:
+        per = 1e6 * r["output_seconds"] / r["frames"]
+        table.append(
+            f"| {r['case']} | {r['frames']:,} | {r['output_seconds']:.3f} | {per:.2f} | "
+            f"{r['compute_seconds']:.3f} |"
+        )
+    batched = rows[0]["output_seconds"]
+    return render(
+        "output_speed",
+        cores=cores,
+        machine=machine,
+        load=f"{load:.1f}",
+        repeats=REPEATS,
+        rows="\n".join(table),
+        target=TARGET_SECONDS,
+        batched=f"{batched:.3f}",
+        verdict="holds" if batched <= TARGET_SECONDS else "does not hold",
+        ratio=f"{rows[1]['output_seconds'] / batched:.0f}",
+    )
+
+
 def main() -> int:
     rows = []
     for label, keys, frames in CASES:
@@ -98,40 +122,8 @@ def main() -> int:
         print(f"{label}: output {median['output_seconds']:.3f} s", flush=True)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "output_speed.json").write_text(json.dumps(rows, indent=2) + "\n")
-    load = os.getloadavg()[0]
-    lines = [
-        "# Output speed",
-        "",
-        f"Written by `bench/output_speed.py` on this machine ({os.cpu_count()} cores, "
-        f"{platform.machine()}), load average {load:.1f} at the end; median of {REPEATS} runs "
-        "each. **output** is timing.json's `output_seconds` (gathering, buffering, writing and "
-        "flushing the frames, and the progress lines' flushes), **steps** its `compute_seconds`.",
-        "",
-        "Frames are kept in memory (up to 4 MiB or 65536 frames) and written together: one "
-        "extent change, one write per dataset and one flush per batch. A batch is written when it "
-        "is full, when its first frame has waited `output.flush_interval` of wall time (0.5 s by "
-        "default), before each progress line and at the end. `output.flush_interval=0` writes "
-        "and flushes each frame at once, as every run did before.",
-        "",
-        "| case | frames | output (s) | per frame (µs) | steps (s) |",
-        "|---|---|---|---|---|",
-    ]
-    for r in rows:
-        per = 1e6 * r["output_seconds"] / r["frames"]
-        lines.append(
-            f"| {r['case']} | {r['frames']:,} | {r['output_seconds']:.3f} | {per:.2f} | "
-            f"{r['compute_seconds']:.3f} |"
-        )
-    batched = rows[0]["output_seconds"]
-    verdict = "holds" if batched <= TARGET_SECONDS else "does not hold"
-    lines += [
-        "",
-        f"Target (issue 15): 1e5 frames of one grain within {TARGET_SECONDS} s of output: "
-        f"{batched:.3f} s, the target {verdict}; {rows[1]['output_seconds'] / batched:.0f}x "
-        "less than with every frame flushed.",
-        "",
-    ]
-    (RESULTS / "output_speed.md").write_text("\n".join(lines))
+    report = markdown(rows, os.cpu_count(), platform.machine(), os.getloadavg()[0])
+    (RESULTS / "output_speed.md").write_text(report)
     return 0
 
 

@@ -29,7 +29,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import ROOT, SEDSIM  # noqa: E402
+from common import ROOT, SEDSIM, render  # noqa: E402
 
 G = 9.81
 # a grain in vacuum over a flat bed: weight, the bed and contacts only
@@ -243,41 +243,26 @@ def markdown(runs: list[dict]) -> str:
     ours = np.mean([r["sedsim"]["angle (deg)"] for r in runs])
     theirs = np.mean([r["lammps"]["angle (deg)"] for r in runs])
     worst = max(abs(r["difference (deg)"]) for r in runs)
-    return "\n".join(
-        [
-            "# Angle of repose of a small pile: sedsim against LAMMPS",
-            "",
-            "Written by `bench/pile.py` (its docstring has the model and the protocol). "
-            f"{p['grains']} grains of {p['diameter'] * 1e3:g} mm ({p['density']:g} kg/m^3) placed "
-            f"at random in a column {(p['column'][1] - p['column'][0]) * 1e3:g} mm wide and "
-            f"{p['column_top'] * 1e3:g} mm tall, in a slab {p['width_y'] * 1e3:g} mm deep "
-            "(periodic in y), collapse onto a flat bed in vacuum; the same start in both codes. "
-            f"Soft contacts: kn = {p['stiffness']:g} N/m, kt = 2/7 kn, restitution "
-            f"{p['restitution']:g} (dashpot for the clipped force), tangential damping 0.5 of "
-            f"the normal, friction {p['friction']:g}, no rolling resistance between grains; the "
-            f"bed: friction {p['bed_friction']:g}, rolling resistance {p['bed_rolling']:g}. "
-            f"{p['duration']:g} s in steps of {p['dt']:g} s. LAMMPS 29 Sep 2021 (Debian), "
-            "gran/hooke/history with limit_damping, fix wall/gran granular with an SDS rolling "
-            "spring. The angle: `repose_angle` (surface = the highest grain top per 1 d bin of "
-            "x, each flank fitted between 20 % and 80 % of the heap's height, the mean of the "
-            "two), on the final positions only.",
-            "",
-            "| seed | sedsim (deg) | LAMMPS (deg) | difference | sedsim height/d | "
-            "LAMMPS height/d | sedsim s | LAMMPS s |",
-            "|---|---|---|---|---|---|---|---|",
-            *rows,
-            "",
-            f"Mean angle: sedsim {ours:.2f} deg, LAMMPS {theirs:.2f} deg, {ours - theirs:+.2f} "
-            f"apart (target: within 2); the largest difference of one seed {worst:.2f} deg. "
-            "The two codes start from the same positions, but a collapse is chaotic: the seeds "
-            "are separate realisations, and one seed's difference is partly that. Wall seconds "
-            "on a shared 2-core machine at a load average of about 20 (not a speed comparison). "
-            "The heap is low (about 6 d) and its angle small, as for spheres without rolling "
-            "resistance between them: the two codes model rolling resistance the same way only "
-            "at the bed. tests/engine/test_pile_lammps.py runs a smaller pile (`SMALL`: 300 "
-            "grains, friction 0.5, one seed).",
-            "",
-        ]
+    return render(
+        "pile",
+        grains=p["grains"],
+        diameter_mm=f"{p['diameter'] * 1e3:g}",
+        density=f"{p['density']:g}",
+        column_mm=f"{(p['column'][1] - p['column'][0]) * 1e3:g}",
+        column_top_mm=f"{p['column_top'] * 1e3:g}",
+        width_y_mm=f"{p['width_y'] * 1e3:g}",
+        stiffness=f"{p['stiffness']:g}",
+        restitution=f"{p['restitution']:g}",
+        friction=f"{p['friction']:g}",
+        bed_friction=f"{p['bed_friction']:g}",
+        bed_rolling=f"{p['bed_rolling']:g}",
+        duration=f"{p['duration']:g}",
+        dt=f"{p['dt']:g}",
+        rows="\n".join(rows),
+        ours=f"{ours:.2f}",
+        theirs=f"{theirs:.2f}",
+        apart=f"{ours - theirs:+.2f}",
+        worst=f"{worst:.2f}",
     )
 
 

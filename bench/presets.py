@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, SEDSIM, mpi_env  # noqa: E402
+from common import RESULTS, SEDSIM, mpi_env, render  # noqa: E402
 from machine import machine_line  # noqa: E402
 
 from sedlab.exercises import load, set_key  # noqa: E402
@@ -44,6 +44,11 @@ def run_once(scene: dict, ranks: int) -> tuple[float, dict]:
         return took, json.loads(Path(f"{tmp}/out/timing.json").read_text())
 
 
+def markdown(rows: list[str], machine: str) -> str:
+    """presets.md from its table rows and the machine's line."""
+    return render("presets", machine=machine, rows="\n".join(rows))
+
+
 def main() -> int:
     rows = []
     for ex in load().exercises:
@@ -60,14 +65,7 @@ def main() -> int:
             f"{'yes' if wall <= ex['expected_seconds'] else '**no**'} |"
         )
         print(rows[-1], flush=True)
-    RESULT.write_text(
-        "# Preset run times\n\n"
-        "Written by `bench/presets.py` (part of `make bench`): each exercise's preset run three "
-        "times by the command line as a student's run is, median wall time including start-up "
-        f"(mpirun for 2 ranks), on {machine_line()}.\n\n"
-        "| exercise | grains | steps | ranks | wall s (median of 3) | stated s | within |\n"
-        "|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
-    )
+    RESULT.write_text(markdown(rows, machine_line()))
     return 0
 
 

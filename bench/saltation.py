@@ -43,7 +43,7 @@ import h5py
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import MPI_ROOT_ENV, RESULTS, ROOT, SEDSIM  # noqa: E402
+from common import MPI_ROOT_ENV, RESULTS, ROOT, SEDSIM, render  # noqa: E402
 
 # 0.5 mm quartz in water at 20 C (physics.md), as the engine's default scene
 D = 5e-4
@@ -253,138 +253,60 @@ def verdict(ratios: list[float], factor: float) -> str:
 
 def markdown(rows: list[dict], scene: dict, sensitivity: list[tuple[str, Hops]]) -> str:
     cols = list(rows[0])
-    lines = [
-        "# Saltation of the lesson's grain against published statistics",
-        "",
-        "Written by `bench/saltation.py` (`make bench`): the engine's default single grain (0.5 mm "
-        "quartz in water at 20 C over the random rough bed) at transport stages T* = 1, 2 and 5 "
-        "(u* = u*c sqrt(1 + T*), u*c from the Shields curve of Soulsby and Whitehouse 1997), "
-        "its path cut into hops. References (the script shares no code with the engine):",
-        "",
-        "- Wiberg and Rubin 1989 (J. Geophys. Res. 94(C4)), the fit to their model and data: "
-        "delta_b / D = 0.68 S / (1 + a2 S), a2 = 0.0204 (ln D_cm)^2 + 0.0220 ln D_cm + 0.0709, "
-        "with their stage S = tau_b / tau_c = 1 + T* (see the literature check below);",
-        "- van Rijn 1984 (J. Hydraul. Eng. 110(10)) as physics.md quotes it: delta_b / D = 0.3 "
-        "D*^0.7 T^0.5, lambda_b / D = 3 D*^0.6 T^0.9, T his excess stage (u*'^2 - u*c^2) / "
-        "u*c^2 (the form could not be checked against the paper; see below);",
-        "- the speed range 2.5 < V_p / u* < 12.5 that Julien and Bounvilay (2013, J. Hydraul. "
-        'Eng., "Velocity of rolling bed load particles") measured over fixed rough beds.',
-        "",
-        "A hop runs from one bed impact (a frame falling, the next rising, the grain's bottom "
-        "below the bed's crest plus one diameter) to the next; its height is the highest position "
-        "of the grain's centre less the centre's height at take-off, its length the streamwise "
-        "distance from take-off to landing; hops below 0.1 D are not counted (rolling and "
-        "bouncing among the bed grains). `apex above crest` is the other common reference: the "
-        "apex of the grain's bottom above the top of the bed's highest grains.",
-        "",
-        f"D* = {d_star():.2f}, u*c = {critical_shear_velocity():.5f} m/s. The engine's constants "
-        f"(its defaults): lift coefficient {scene['forces']['lift_coefficient']}, bed restitution "
-        f"{scene['bed']['restitution']}, bed friction {scene['bed']['friction']}, rolling "
-        f"resistance {scene['bed']['rolling_friction']}, bed grains of the grain's diameter "
-        f"+-{scene['bed']['size_spread']:.0%}, log-law roughness k_s = "
-        f"{scene['fluid']['roughness']} m, time step {scene['time']['dt']} s.",
-        "",
+    table = [
         "| " + " | ".join(cols) + " |",
         "|" + "---|" * len(cols),
+        *("| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows),
     ]
-    lines += ["| " + " | ".join(str(r[c]) for c in cols) + " |" for r in rows]
     wr = [r["height / W&R"] for r in rows]
     vh = [r["height / vR"] for r in rows]
     vl = [r["length / vR"] for r in rows]
     sp = [r["speed/u*"] for r in rows]
     apart = [van_rijn_height(t) / wiberg_rubin_height(t) for t in STAGES]
-    lines += [
-        "",
-        "## What it shows",
-        "",
-        "- The grain saltates for the whole run at every T*: "
-        f"{min(r['hops in last tenth'] for r in rows)} or more hops start in the last tenth of "
-        "each run, and it spends "
-        f"{min(r['time in hops'] for r in rows):.0%} or more of the time in counted hops.",
-        f"- Hop height is {min(wr):.2f} to {max(wr):.2f} of Wiberg & Rubin's fit: "
-        f"{verdict(wr, 1.5)} the target factor 1.5 at every T*.",
-        f"- Against van Rijn's relations the heights are {min(vh):.2f} to {max(vh):.2f} and the "
-        f"lengths {min(vl):.2f} to {max(vl):.2f} of his: {verdict(vh + vl, 2.0)} the target "
-        f"factor 2. Van Rijn's height is {min(apart):.1f} to {max(apart):.1f} times Wiberg & "
-        f"Rubin's at T* = 1 to 5; {feasible(1.0)} "
-        "The ratio of length to height, which does not depend on where the height is measured "
-        f"from, is {rows[0]['length/D'] / rows[0]['height/D']:.1f} to "
-        f"{rows[-1]['length/D'] / rows[-1]['height/D']:.1f} here against van Rijn's "
-        f"{van_rijn_length(rows[0]['T*']) / van_rijn_height(rows[0]['T*']):.1f} to "
-        f"{van_rijn_length(rows[-1]['T*']) / van_rijn_height(rows[-1]['T*']):.1f}.",
-        f"- The mean streamwise speed is {min(sp):.1f} to {max(sp):.1f} u*, "
-        f"{'inside' if 2.5 < min(sp) and max(sp) < 12.5 else 'outside'} the 2.5 to "
-        "12.5 u* that Julien and Bounvilay (2013) measured for grains moving over fixed rough "
-        "beds.",
-        "- Abbott & Francis (1977) and Nino & Garcia (1998) are not in the table: their numbers "
-        "were not at hand through the lab's search tools, and none is written here from memory.",
-        "",
-        "## Literature check: what the two relations' stages and heights are",
-        "",
-        "Neither paper could be read through the lab's search tools (the docs, pages, code and "
-        "issues corpora); what was found, and only that:",
-        "",
-        "- Wiberg and Rubin's T* is the ratio tau_b / tau_c, not the excess. Every "
-        "implementation of their fit found names or computes it so: a USGS-derived Python "
-        "port of Bruce Jaffe's sediment code (2001) documents `Tstar` as 'transport stage, "
-        "ratio of taub to taucrit' and `delb` as 'average saltation height' (Wiberg & Rubin "
-        "1989); SCHISM's sediment roughness routine (its comment: Warner et al. 2008, Wiberg "
-        "and Rubin 1989) uses "
-        "tau_s = tau_c / tau_cr; two more Fortran morphodynamics codes use taub / taucrit and "
-        "theta / theta_cr. This table therefore evaluates the fit at 1 + T* (the issue's stage "
-        "T* = (u*^2 - u*c^2) / u*c^2 is the excess). Before this check it was evaluated at T*, "
-        "which gave 0.572, 0.988 and 1.752 D at T* = 1, 2, 5 instead of 0.988, 1.304 and "
-        "1.917 D. What their delta_b is measured from (centre or bottom of the grain, bed level "
-        "or crest) was not found stated.",
-        "- van Rijn's T is the excess stage (u*'^2 - u*c^2) / u*c^2, with u*' the grain-related "
-        "shear velocity from the grain Chezy coefficient 18 log10(12 R / 3 d90) (his transport "
-        "stage parameter, as karlkastner/sediment-transport's transport_stage_rijn.m computes "
-        "it: T = u*'^2 / u*c^2 - 1); this table uses the total u* of the log law, which on "
-        "this flat granular bed without bed forms is the grain-related one. The exponents of the "
-        "saltation height and length relations (0.3 D*^0.7 T^0.5, 3 D*^0.6 T^0.9, physics.md) "
-        "and whether his delta_b is the centre's or the bottom's height above the bed could not "
-        "be confirmed: no source found quotes them.",
-        "- With both stages read as above the two relations are 1.8 to 2.1 times apart for "
-        "this grain, within the product 3 of the two target factors, so they no longer rule "
-        "each other out (the earlier reading of Wiberg & Rubin's stage as the excess put them "
-        "2.3 to 3.1 apart, which did). The model meets Wiberg & Rubin, at T* = 1 only just "
-        f"({wr[0]:.2f} against the bound 0.67), and falls short of van Rijn (the strict xfail "
-        "test in tests/engine/test_saltation.py says so).",
-        "",
-        "![hop height and length](saltation.svg)",
-        "",
-        f"## How the constants move the hops (T* = {SENSITIVITY_STAGE:g}, one change at a time)",
-        "",
-        "| change | hops | height/D | height / W&R | length/D | speed/u* |",
-        "|---|---|---|---|---|---|",
-    ]
     wr2 = wiberg_rubin_height(SENSITIVITY_STAGE)
-    lines += [
+    changes = [
         f"| {name} | {h.hops} | {h.height:.3f} | {h.height / wr2:.3f} | {h.length:.2f} | "
         f"{h.speed:.2f} |"
         for name, h in sensitivity
     ]
-    lines += [
-        "",
-        "The defaults and why: the lift coefficient 0.2 is Wiberg and Smith's (1985, J. Geophys. "
-        "Res. 90(C4)), from their reanalysis of Chepil's measurements; the bed restitution 0.65 "
-        "is a little above the rebound coefficient of about 0.5, varying with the impact "
-        "momentum, with which their saltation model matched measured trajectories (their "
-        "abstract, earthref.org/ERR/46893; with 0.5 the hops here are "
-        f"{dict(sensitivity)['bed.restitution=0.5'].height / wr2:.2f} of Wiberg & Rubin's, "
-        "table above), and below the dry 0.8 to 0.95 that impacts in water fall short of "
-        "(Joseph et al. 2001, J. Fluid Mech. 433); the friction 0.3 lies between the 0.1 to 0.15 "
-        "reported for oblique impacts of spheres (Foerster et al. 1994, Phys. Fluids 6, dry; "
-        "Joseph and Hunt 2004, J. Fluid Mech. 510, in liquid) and the 0.5 used for quartz sand in "
-        "discrete element models, and the hops hardly depend on it; the rolling resistance 0.05 "
-        "is of the order used for sand grains in "
-        "discrete element models (Ai et al. 2011, Powder Technol. 206) and matters most for "
-        "grains rolling on the bed (at an impact its torque only trims the spin); the bed's "
-        "grains are the moving grain's size, +-20 %, and "
-        "the log law's roughness k_s = 2.5 d (physics.md: 2 to 3 d).",
-        "",
-    ]
-    return "\n".join(lines)
+    first, last = rows[0], rows[-1]
+    return render(
+        "saltation",
+        d_star=f"{d_star():.2f}",
+        u_star_c=f"{critical_shear_velocity():.5f}",
+        lift=scene["forces"]["lift_coefficient"],
+        restitution=scene["bed"]["restitution"],
+        bed_friction=scene["bed"]["friction"],
+        rolling=scene["bed"]["rolling_friction"],
+        spread=f"{scene['bed']['size_spread']:.0%}",
+        roughness=scene["fluid"]["roughness"],
+        dt=scene["time"]["dt"],
+        table="\n".join(table),
+        late_hops=min(r["hops in last tenth"] for r in rows),
+        flying=f"{min(r['time in hops'] for r in rows):.0%}",
+        wr_min=f"{min(wr):.2f}",
+        wr_max=f"{max(wr):.2f}",
+        wr_verdict=verdict(wr, 1.5),
+        vh_min=f"{min(vh):.2f}",
+        vh_max=f"{max(vh):.2f}",
+        vl_min=f"{min(vl):.2f}",
+        vl_max=f"{max(vl):.2f}",
+        vr_verdict=verdict(vh + vl, 2.0),
+        apart_min=f"{min(apart):.1f}",
+        apart_max=f"{max(apart):.1f}",
+        feasible=feasible(1.0),
+        ratio_first=f"{first['length/D'] / first['height/D']:.1f}",
+        ratio_last=f"{last['length/D'] / last['height/D']:.1f}",
+        vr_ratio_first=f"{van_rijn_length(first['T*']) / van_rijn_height(first['T*']):.1f}",
+        vr_ratio_last=f"{van_rijn_length(last['T*']) / van_rijn_height(last['T*']):.1f}",
+        sp_min=f"{min(sp):.1f}",
+        sp_max=f"{max(sp):.1f}",
+        sp_verdict="inside" if 2.5 < min(sp) and max(sp) < 12.5 else "outside",
+        wr_first=f"{wr[0]:.2f}",
+        sensitivity_stage=f"{SENSITIVITY_STAGE:g}",
+        sensitivity="\n".join(changes),
+        restitution_half=f"{dict(sensitivity)['bed.restitution=0.5'].height / wr2:.2f}",
+    )
 
 
 def main() -> int:
