@@ -6,6 +6,7 @@ runs as `python bench/NAME.py`)."""
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from string import Template
 
@@ -17,7 +18,17 @@ if str(ROOT) not in sys.path:
 
 from sedlab.engine import MPI_ROOT_ENV, SEDSIM, Exit, mpi_env  # noqa: E402
 
-__all__ = ["ROOT", "RESULTS", "SEDSIM", "MPI_ROOT_ENV", "Exit", "mpi_env", "render", "TEMPLATES"]
+__all__ = [
+    "ROOT",
+    "RESULTS",
+    "SEDSIM",
+    "MPI_ROOT_ENV",
+    "Exit",
+    "mpi_env",
+    "render",
+    "line_block",
+    "TEMPLATES",
+]
 
 
 def render(name: str, **fields: object) -> str:
@@ -31,3 +42,9 @@ def render(name: str, **fields: object) -> str:
     if unused := fields.keys() - named:
         raise KeyError(f"{name}.md: no place for {sorted(unused)}")
     return template.substitute(fields)
+
+
+def line_block(lines: Iterable[str]) -> str:
+    """Lines for a field that starts a template line: each ends in a newline, and no lines
+    leave nothing (not an empty line)."""
+    return "".join(f"{line}\n" for line in lines)

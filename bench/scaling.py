@@ -37,14 +37,15 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import MPI_ROOT_ENV, RESULTS, ROOT, SEDSIM  # noqa: E402
+from common import MPI_ROOT_ENV, RESULTS, ROOT, SEDSIM, line_block, render  # noqa: E402
 from machine import machine_line  # noqa: E402
 
 KERNELS = ROOT / "engine" / "build" / "bench_kernels"
 DECK = ROOT / "bench" / "lammps" / "in.sediment"
 # domain mode with forces.precision=single (the flow and the forces in single precision)
 SINGLE_MODE = "domain-single"
-# the domain scene at one N and one rank, run five times as many steps (see CAVEATS)
+# the domain scene at one N and one rank, run five times as many steps (see the caveats in
+# templates/scaling.md)
 LONG_MODE = "domain-long"
 
 # The scene (SI units).
@@ -82,22 +83,6 @@ LAMMPS_DRAGS = {
     "linear": "lammps-linear",
     "sn": "lammps-sn",
 }
-
-CAVEATS = """## Caveats
-
-- The machine has 2 cores shared with other work; the same run varies by up to 2x from one
-  try to the next, which is why the fastest of several tries is shown. sedsim builds its first
-  neighbour list in the setup, which is not timed here (timing.json `setup_seconds`, kept in the
-  csv); the list is rebuilt once two grains may have come half a skin closer (each grain's move
-  taken less the drift all grains share in that step), and those rebuilds are in the timed steps
-  (column "list rebuilds"). The grains start at rest, and within the 200 steps the flow has
-  only begun to speed them up: the `domain-long` row runs the domain scene at one N for five
-  times as many steps, where the list is rebuilt more often and more grains touch, so its cost
-  per particle-step is higher.
-- On 1 rank the engine reports `"mode": "serial"` in timing.json whatever parallel.mode says, so
-  the replicated and domain rows at 1 rank run the same code: their difference is noise.
-- This table always uses wall_seconds / (N steps), not a per-core figure.
-"""
 
 MPI_ENV = MPI_ROOT_ENV
 
@@ -684,60 +669,37 @@ def active_rows(
     return list(runs.values())
 
 
-def active_lines(rows: list[ActiveResult]) -> list[str]:
+def active_section(rows: list[ActiveResult]) -> str:
     """The active-collision section of scaling.md: table, ratios and the issue's targets."""
 
     def get(code: str, ranks: int, n: int) -> ActiveResult | None:
         return next((r for r in rows if (r.code, r.ranks, r.n) == (code, ranks, n)), None)
 
-    lines = [
-        "",
-        "## Active collisions (a bed in motion)",
-        "",
-        f"{ACTIVE_SOLIDS:.1%} solids in the same kind of box (Lz = 20 d), grains started on a "
-        "jittered lattice with the log-law speed u(z) of their height plus a Gaussian spread of "
-        f"{ACTIVE_SPREAD * 100:g} cm/s on every component (the same grains in both codes); soft "
-        f"contacts kn = {ACTIVE_KN:g} N/m, e = {ACTIVE_E}, friction mu = {ACTIVE_MU} with a "
-        f"tangential spring kt = 2/7 kn and history (sedsim `collisions.model=soft`, LAMMPS "
-        f"`gran/hooke/history`); dt = contact time / 20 = {ACTIVE_DT * 1e6:.3g} us; "
-        f"{ACTIVE_STEPS} timed steps after {ACTIVE_WARMUP} warm-up steps. sedsim: the full "
-        "scene (log law, Schiller-Naumann drag, lift, `nsv`) over a flat bed with friction, domain "
-        "mode, timed between its progress lines at the warm-up's end and the last step (which "
-        "includes writing the last frame). LAMMPS (`bench/lammps/in.active`): its cheapest "
-        "drag deck (drag_viscous.in: linear drag toward a uniform flow, no lift), "
-        "`fix wall/gran hooke/history` at the bed, the Loop time of the timed run. Contacts: "
-        "touching pairs per step, the mean over the run (sedsim: its contact count over all "
-        "steps; LAMMPS: `compute contact/atom` at each thermo step). Fastest of the runs.",
-        "",
-        "| code | ranks | N | runs | ns/particle-step | contacts per step | list builds "
-        "| kernels | status |",
-        "|---|---|---|---|---|---|---|---|---|",
+    table = [
+        f"| {r.code} | {r.ranks} | {r.n} | {len(r.walls)} | {fmt(r.ns)} | "
+        f"{fmt(r.contacts_per_step, '.4g')} | {'' if r.rebuilds is None else r.rebuilds} | "
+        f"{r.kernels} | {r.status} |"
+        for r in rows
     ]
-    for r in rows:
-        lines.append(
-            f"| {r.code} | {r.ranks} | {r.n} | {len(r.walls)} | {fmt(r.ns)} | "
-            f"{fmt(r.contacts_per_step, '.4g')} | {'' if r.rebuilds is None else r.rebuilds} | "
-            f"{r.kernels} | {r.status} |"
-        )
-    lines += ["", "| target | measured | verdict |", "|---|---|---|"]
+    verdicts = []
     for n in sorted({r.n for r in rows}):
         one, two, lam = get("sedsim", 1, n), get("sedsim", 2, n), get("lammps", 1, n)
         ns1, ns2, nsl = ns_of_active(one), ns_of_active(two), ns_of_active(lam)
         if n == 100_000:
-            lines.append(
+            verdicts.append(
                 f"| <= 10 ns/particle-step at N={n:.0e}, 1 rank | {fmt(ns1)} ns | "
                 + ("not available" if ns1 is None else "holds" if ns1 <= 10 else "does not hold")
                 + " |"
             )
         ratio = None if ns1 is None or nsl is None else nsl / ns1
-        lines.append(
+        verdicts.append(
             f"| >= 4x faster than LAMMPS gran/hooke/history, N={n:.0e}, 1 rank | "
             f"LAMMPS {fmt(nsl)} ns / sedsim {fmt(ns1)} ns = {fmt(ratio, '.2f')}x | "
             + ("not available" if ratio is None else "holds" if ratio >= 4 else "does not hold")
             + " |"
         )
         speedup = None if ns1 is None or ns2 is None else ns1 / ns2
-        lines.append(
+        verdicts.append(
             f"| domain mode 2 ranks >= 1.7x faster than 1 rank, N={n:.0e} | "
             f"{fmt(speedup, '.2f')}x | "
             + (
@@ -749,7 +711,19 @@ def active_lines(rows: list[ActiveResult]) -> list[str]:
             )
             + " |"
         )
-    return lines
+    return render(
+        "scaling_active",
+        solids=f"{ACTIVE_SOLIDS:.1%}",
+        spread_cm=f"{ACTIVE_SPREAD * 100:g}",
+        kn=f"{ACTIVE_KN:g}",
+        e=ACTIVE_E,
+        mu=ACTIVE_MU,
+        dt_us=f"{ACTIVE_DT * 1e6:.3g}",
+        steps=ACTIVE_STEPS,
+        warmup=ACTIVE_WARMUP,
+        rows=line_block(table),
+        targets=line_block(verdicts),
+    )
 
 
 def ns_of_active(r: ActiveResult | None) -> float | None:
@@ -972,44 +946,31 @@ KERNEL_ROWS = [
 ]
 
 
-def kernel_lines(costs: dict[str, object] | None) -> list[str]:
+def kernel_section(costs: dict[str, object] | None) -> str:
+    """Where the time goes: bench_kernels' costs per grain, or that it did not run."""
     if costs is None:
-        return ["", "## Where the time goes", "", "engine/build/bench_kernels did not run."]
-    lines = [
-        "",
-        "## Where the time goes",
-        "",
-        f"`engine/build/bench_kernels` (run by this script) on the same scene, "
-        f"{costs['grains_in_cache']} grains kept in the caches, force law "
-        f"`{costs['force_law']}`, integrator `{costs['integrator']}`; ns per grain, the fastest of "
-        "many short tries (1400 of each kernel, 140 of the advance):",
-        "",
-        "| kernel | ns per grain | what |",
-        "|---|---|---|",
-    ]
+        return render("scaling_no_kernels")
+    rows = []
     for key, what in KERNEL_ROWS:
         value = costs.get(key)
         ns = fmt(value if isinstance(value, float) else None)
-        lines.append(f"| {key.removesuffix('_ns')} | {ns} | {what} |")
+        rows.append(f"| {key.removesuffix('_ns')} | {ns} | {what} |")
     law = costs.get("force_law_ns")
     law = law if isinstance(law, float) else float("nan")
-    lines += [
-        "",
-        "The force law of this scene needs three logarithms for the log-law flow (centre, top and "
-        "bottom of the grain) and Re^0.687 (one more logarithm and an exponential) per grain per "
-        "step. Written as vector code they cost the `force_law` row above; the rest of a "
-        "particle-step is the "
-        "integrator and its checks (`advance_in_cache` minus `force_law`), the collision search "
-        "and, at large N, memory traffic. "
-        + (
+    return render(
+        "scaling_kernels",
+        grains=costs["grains_in_cache"],
+        force_law=costs["force_law"],
+        integrator=costs["integrator"],
+        rows=line_block(rows),
+        law_sentence=(
             f"The force law alone ({law:.3g} ns) already costs more than the 8 ns target."
             if law > 8.0
             else f"The force law alone takes {law:.3g} of the 8 ns of the target."
-        )
-        + f" Issue 18's target for it, <= 4 ns per grain with AVX2: {law:.3g} ns, "
-        + ("holds." if law <= 4.0 else "does not hold."),
-    ]
-    return lines
+        ),
+        law=f"{law:.3g}",
+        law_verdict="holds." if law <= 4.0 else "does not hold.",
+    )
 
 
 def write_md(
@@ -1021,75 +982,15 @@ def write_md(
     costs: dict[str, object] | None = None,
     active: list[ActiveResult] | None = None,
 ) -> None:
-    lines = [
-        "# Scaling: nanoseconds per particle-step, sedsim against LAMMPS",
-        "",
-        "Generated by `.venv/bin/python bench/scaling.py" + (" --quick" if quick else "") + "` "
-        f"in {elapsed:.0f} s on {machine_line()}.",
-        "",
-        "Scene: grains of d = 0.5 mm, quartz (2650 kg/m^3) in water, box Lx = Ly, Lz = 20 d, "
-        "periodic in x and y, bed at z = 0, 5 % solids (Lx Ly Lz = N (pi/6) d^3 / 0.05); "
-        f"log-law flow u* = {USTAR} m/s, k_s = {KS} m, depth {DEPTH} m; Schiller-Naumann drag, "
-        f"shear lift (CL = {CL}), buoyant weight, grain-grain and bed restitution {RESTITUTION}. "
-        f"dt = {DT:g} s.",
-        "",
-        "- sedsim: `time.integrator=nsv` (the lesson's one-evaluation update), hard-sphere "
-        "collisions with the cell search unless noted, `bed.kind=lattice` (the former rough bed) "
-        "without friction, random placement "
-        "(`initial.placement=random`), grains start at rest, output only the first and last "
-        "frames. Wall time is the engine's `timing.json` `wall_seconds` (the step loop) less "
-        "rank 0's `output_seconds` (writing those two frames) and less its `setup_seconds` "
-        "(the first sort of the grains into cells and their first neighbour list, before step "
-        "1: LAMMPS' `Loop time` leaves out its setup too; the csv's `setup_seconds` column "
-        "keeps it); compute/communication are the largest over the ranks. The "
-        f"`{SINGLE_MODE}` rows are domain mode with `forces.precision=single`: the flow and the "
-        "forces on each grain in single precision (about 7 digits), positions, velocities, the "
-        "integrator and the collisions in double; the other rows are double throughout.",
-        "- LAMMPS (deck `bench/lammps/in.sediment`): `atom_style sphere`, `pair_style gran/hooke` "
-        f"(Kn = {KN} N/m, damping for e = {RESTITUTION}, no friction; a contact lasts about 13 "
-        "steps), `fix wall/gran` at the bed, `fix gravity` with the buoyant g, `fix nve/sphere`. "
-        "Grains start at rest on random sites of a jittered lattice filling the same box. Three "
-        "drag decks: `lammps` (drag_viscous.in, the main comparison): `fix viscous` with "
-        f"gamma = 3 pi mu d (1 + 0.15 Re^0.687) at Re = {RE_LINEAR:g} ({GAMMA_LINEAR:.3g} kg/s) "
-        f"plus a constant `fix addforce` gamma U toward the mean log-law speed U = {U_MEAN:.3g} "
-        "m/s, no lift; `lammps-linear` (drag_linear.in): the same linear drag toward the "
-        "log-law u(z) with the shear lift, through atom-style variables; `lammps-sn` "
-        "(drag_sn.in): Schiller-Naumann drag and lift toward u(z), through chains of atom-style "
-        "variables (the same physics as sedsim; only at small N, it is slow). Wall time is "
-        "LAMMPS' `Loop time`; compute = Pair + Neigh + Modify + Other, communication = Comm "
-        "(averages over the ranks).",
-        "- Same N, box and number of steps for sedsim and the main LAMMPS deck (the slower "
-        "LAMMPS decks run fewer steps, see the table). Steps per point: "
-        + ", ".join(f"N={n:.0e}: {steps_for(n, quick)}" for n in sizes)
-        + (
-            "; each point is run once."
-            if quick
-            else f"; each point is run {repeats_for(100_000, quick)} times "
-            f"({repeats_for(1_000_000, quick)} at N = 1e6), in rounds over every size and"
-            " configuration, and the fastest run is shown: other work on the machine only ever"
-            " slows a run down, and its slow spells fall on every size alike."
-        )
-        + " Every N covers the same simulated time, so the grains have settled as far and the "
-        "neighbour list is rebuilt as often at every N.",
-        "",
-        "## Results",
-        "",
-        "| code | mode | search | ranks | N | steps | wall s | ns/particle-step "
-        "| ns/particle-step x cores | compute s | comm s | list rebuilds | status |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    table = [
+        f"| {r.code} | {r.mode} | {r.search} | {r.ranks} | {r.n} | {r.steps} | "
+        f"{fmt(r.wall_seconds)} | {fmt(r.ns)} | "
+        f"{fmt(None if r.ns is None else r.ns * r.ranks)} | {fmt(r.compute_seconds)} | "
+        f"{fmt(r.communication_seconds)} | {'' if r.rebuilds is None else r.rebuilds} | "
+        f"{r.status} |"
+        for r in results
     ]
-    for r in results:
-        lines.append(
-            f"| {r.code} | {r.mode} | {r.search} | {r.ranks} | {r.n} | {r.steps} | "
-            f"{fmt(r.wall_seconds)} | {fmt(r.ns)} | "
-            f"{fmt(None if r.ns is None else r.ns * r.ranks)} | {fmt(r.compute_seconds)} | "
-            f"{fmt(r.communication_seconds)} | {'' if r.rebuilds is None else r.rebuilds} | "
-            f"{r.status} |"
-        )
-    lines += ["", "## LAMMPS / sedsim (ratio of ns per particle-step; > 1: sedsim faster)", ""]
-    lines += ["| N | ranks | LAMMPS deck | LAMMPS ns | sedsim replicated ns | ratio "]
-    lines[-1] += "| sedsim domain ns | ratio | sedsim domain, single-precision forces ns | ratio |"
-    lines += ["|---|---|---|---|---|---|---|---|---|---|"]
+    ratios = []
     for deck in LAMMPS_DRAGS.values():
         for ranks in (1, 2):
             for n in sizes:
@@ -1103,42 +1004,56 @@ def write_md(
                 r1 = None if lam is None or rep is None else lam / rep
                 r2 = None if lam is None or dom is None else lam / dom
                 r3 = None if lam is None or sgl is None else lam / sgl
-                lines.append(
+                ratios.append(
                     f"| {n:.0e} | {ranks} | {deck} | {fmt(lam)} | {fmt(rep)} | {fmt(r1, '.2f')} "
                     f"| {fmt(dom)} | {fmt(r2, '.2f')} | {fmt(sgl)} | {fmt(r3, '.2f')} |"
                 )
-    lines += [""]
+    decks = []
     for deck in LAMMPS_DRAGS.values():
         vals = [ns_of(r) for r in results if r.mode == deck and r.ranks == 1]
         vals = [v for v in vals if v is not None]
         if vals:
-            lines.append(
+            decks.append(
                 f"- `{deck}` on one core: {min(vals):.3g} to {max(vals):.3g} ns per particle-step."
             )
-    lines += [
-        "",
-        "The issue quotes about 30-45 ns per particle-step for a LAMMPS run of this kind on one "
-        "core; compare the `lammps` deck above. LAMMPS' atom-style variables (the decks that "
-        "follow the log law) cost far more than its granular pair and neighbour work.",
-    ]
-    lines += ["", "## Targets (measured, not asserted)", "", "| target | measured | verdict |"]
-    lines += ["|---|---|---|"]
-    for t, m, v in targets(results, sizes):
-        lines.append(f"| {t} | {m} | {v} |")
-    if active:
-        lines += active_lines(active)
-    lines += kernel_lines(costs)
     missing = sorted({r.status for r in results if r.status != "ok"})
-    if missing:
-        lines += ["", "## Rows without numbers", ""] + [f"- {s}" for s in missing]
-    lines += [
-        "",
-        "Figure: `bench/results/scaling.png` / `.svg`. Raw data: `bench/results/scaling.csv`; "
-        "LAMMPS output: `bench/results/lammps_runs.log`.",
-        "",
-        CAVEATS,
-    ]
-    path.write_text("\n".join(lines))
+    repeats = (
+        "; each point is run once."
+        if quick
+        else f"; each point is run {repeats_for(100_000, quick)} times "
+        f"({repeats_for(1_000_000, quick)} at N = 1e6), in rounds over every size and"
+        " configuration, and the fastest run is shown: other work on the machine only ever"
+        " slows a run down, and its slow spells fall on every size alike."
+    )
+    text = render(
+        "scaling",
+        quick_flag=" --quick" if quick else "",
+        elapsed=f"{elapsed:.0f}",
+        machine=machine_line(),
+        ustar=USTAR,
+        ks=KS,
+        depth=DEPTH,
+        cl=CL,
+        restitution=RESTITUTION,
+        dt=f"{DT:g}",
+        single_mode=SINGLE_MODE,
+        kn=KN,
+        re_linear=f"{RE_LINEAR:g}",
+        gamma_linear=f"{GAMMA_LINEAR:.3g}",
+        u_mean=f"{U_MEAN:.3g}",
+        steps=", ".join(f"N={n:.0e}: {steps_for(n, quick)}" for n in sizes),
+        repeats=repeats,
+        results=line_block(table),
+        ratios=line_block(ratios),
+        decks=line_block(decks),
+        targets=line_block(f"| {t} | {m} | {v} |" for t, m, v in targets(results, sizes)),
+        active=active_section(active) if active else "",
+        kernels=kernel_section(costs),
+        missing=render("scaling_missing", items=line_block(f"- {s}" for s in missing))
+        if missing
+        else "",
+    )
+    path.write_text(text)
 
 
 def plot(results: list[Result], sizes: list[int], stem: Path) -> None:
@@ -1261,7 +1176,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory(prefix="sedlab-active-") as tmpname:
             rows = active_rows(active_sizes, lammps_binary(), Path(tmpname), active_repeats, [])
         print(f"on {machine_line()}")
-        print("\n".join(active_lines(rows)))
+        print(active_section(rows), end="")
         return 0
     sizes = [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]
     allpairs = [1_000, 2_000] if quick else [1_000, 2_000, 4_000]

@@ -72,16 +72,84 @@ def saltation() -> str:
     return text
 
 
-REPORTS = {"output_speed": output_speed, "pile": pile, "presets": presets, "saltation": saltation}
+def scaling(tmp_path: Path, kernels: bool = True, failed: bool = True) -> str:
+    """From the committed scaling.csv, with made-up active-collision rows and kernel costs (or
+    none) and two rows without numbers (or none): the results table is the committed one's."""
+    sc = load_bench("scaling")
+    with open(RESULTS / "scaling.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    results = [
+        sc.Result(
+            r["code"],
+            r["mode"],
+            r["search"],
+            int(r["ranks"]),
+            int(r["N"]),
+            int(r["steps"]),
+            *(
+                None if r[k] == "" else float(r[k])
+                for k in (
+                    "wall_seconds",
+                    "compute_seconds",
+                    "communication_seconds",
+                    "setup_seconds",
+                )
+            ),
+            None if r["list_rebuilds"] == "" else int(r["list_rebuilds"]),
+            int(r["repeats"]),
+            r["status"],
+        )
+        for r in rows
+    ]
+    if failed:
+        results += [
+            sc.Result("sedsim", "domain", "cells", 2, 10, 200, status="failed: exit 3"),
+            sc.Result("lammps", "lammps", "neighbor-bin", 1, 10, 200, status="no lmp"),
+        ]
+    active = [
+        sc.ActiveResult("sedsim", 1, 100_000, [4.0], 1.2e4, 20, "avx2"),
+        sc.ActiveResult("sedsim", 2, 100_000, [2.5], 1.2e4, 9, "avx2"),
+        sc.ActiveResult("lammps", 1, 100_000, [30.0], 1.3e4, None, ""),
+    ]
+    costs = {key: 1.5 + n for n, (key, _) in enumerate(sc.KERNEL_ROWS)}
+    costs.update(grains_in_cache=4096, force_law="schiller-naumann", integrator="nsv")
+    path = tmp_path / "scaling.md"
+    sizes = sorted({r.n for r in results})
+    sc.write_md(results, sizes, path, False, 100.0, costs if kernels else None, active)
+    text = path.read_text()
+    committed = (RESULTS / "scaling.md").read_text().splitlines()
+    table = [line for line in text.splitlines() if line.startswith(("| sedsim |", "| lammps"))]
+    assert table and all(line in committed for line in table[: len(rows)])
+    assert ("## Rows without numbers" in text) == failed
+    assert ("## Active collisions" in text) and ("## Where the time goes" in text)
+    assert ("bench_kernels did not run" in text) != kernels
+    return text
+
+
+REPORTS = {
+    "output_speed": output_speed,
+    "pile": pile,
+    "presets": presets,
+    "saltation": saltation,
+}
+# scaling.md is put together from five templates: the first case fills all but
+# scaling_no_kernels, the second that one
+SCALING = ["scaling", "scaling_active", "scaling_kernels", "scaling_missing", "scaling_no_kernels"]
+SCALING_CASES = {"every-section": {}, "no-kernels-no-failures": {"kernels": False, "failed": False}}
 
 
 def test_every_template_has_a_report_here() -> None:
-    assert {p.stem for p in TEMPLATES.glob("*.md")} == set(REPORTS)
+    assert {p.stem for p in TEMPLATES.glob("*.md")} == set(REPORTS) | set(SCALING)
 
 
 @pytest.mark.parametrize("name", sorted(REPORTS))
 def test_the_report_is_filled_from_its_template(name: str) -> None:
     filled(REPORTS[name]())
+
+
+@pytest.mark.parametrize("case", sorted(SCALING_CASES))
+def test_scaling_is_filled_from_its_templates(case: str, tmp_path: Path) -> None:
+    filled(scaling(tmp_path, **SCALING_CASES[case]))
 
 
 def test_render_refuses_a_missing_or_unused_field(
