@@ -35,7 +35,7 @@ def render(name: str, **fields: object) -> str:
     """bench/templates/NAME.md with each $field replaced by str(value) (string.Template; `$$` is
     a dollar sign). A field the template names and the call does not give, or one the call gives
     and the template does not name, is an error: a report never goes out half filled."""
-    template = Template((TEMPLATES / f"{name}.md").read_text())
+    template = Template((TEMPLATES / f"{name}.md").read_text(encoding="utf-8"))
     named = set(template.get_identifiers())
     if missing := named - fields.keys():
         raise KeyError(f"{name}.md: no value for {sorted(missing)}")

@@ -62,7 +62,7 @@ import matplotlib
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import RESULTS, SEDSIM, Exit, mpi_env  # noqa: E402
+from common import RESULTS, SEDSIM, Exit, line_block, mpi_env, render  # noqa: E402
 from reference_saltation import SaltationScene, solve  # noqa: E402
 
 from sedlab import results  # noqa: E402
@@ -436,21 +436,11 @@ def single_precision_points(
     return [*stokes, *(p for p in salt if p.case == "saltation-flight")]
 
 
-def single_precision_lines(points: Sequence[Point], single: Sequence[Point]) -> list[str]:
+def single_precision_section(points: Sequence[Point], single: Sequence[Point]) -> str:
     """The md section comparing single-precision forces with double, dt by dt."""
     if not single:
-        return []
-    lines = [
-        "## Single-precision forces",
-        "",
-        f"`forces.precision=single` evaluates the flow and the forces in single precision (about "
-        "7 digits) and keeps positions, velocities and the integrator in double. For many grains "
-        "it makes a step cheaper (`scaling.md`); for one grain the step costs the same, and what "
-        f"it changes is the error. {SINGLE_INTEGRATOR}, whose error falls fastest with dt:",
-        "",
-        "| case | dt (s) | error, double | error, single |",
-        "|---|---|---|---|",
-    ]
+        return ""
+    rows = []
     for p in single:
         twin = [
             q
@@ -460,23 +450,19 @@ def single_precision_lines(points: Sequence[Point], single: Sequence[Point]) -> 
         ]
         double = fmt(twin[0].error) if twin and twin[0].status == "ok" else "-"
         mine = fmt(p.error) if p.status == "ok" else p.status
-        lines.append(f"| {p.case} | {p.dt:.3g} | {double} | {mine} |")
+        rows.append(f"| {p.case} | {p.dt:.3g} | {double} | {mine} |")
     floors = []
     for case in dict.fromkeys(p.case for p in single):
         ok = [p.error for p in single if p.case == case and p.status == "ok"]
         ok = [e for e in ok if math.isfinite(e)]
         if ok:
             floors.append(f"{case} {min(ok):.1e}")
-    if floors:
-        lines += [
-            "",
-            "In single precision the error stops falling with dt at about "
-            + ", ".join(floors)
-            + " (the smallest single-precision error of each case): there the rounding of the "
-            "forces, not the time step, sets the error. An error well above that floor is the "
-            "same in both precisions.",
-        ]
-    return lines + [""]
+    return render(
+        "work_precision_single",
+        integrator=SINGLE_INTEGRATOR,
+        rows=line_block(rows),
+        floors=render("work_precision_floors", floors=", ".join(floors)) if floors else "",
+    )
 
 
 def single_grain_speed(workdir: Path) -> dict[str, object]:
@@ -671,27 +657,19 @@ def accuracy_fits(points: Sequence[Point], tau: float) -> dict[str, tuple[float,
     return out
 
 
-def accuracy_lines(fits: dict[str, tuple[float, float, int]], tau: float) -> list[str]:
-    lines = [
-        "## Accuracy hint",
-        "",
-        "The engine warns (stderr and timing.json's `warnings`) when a stable dt's error, by "
-        f"error = C (dt/τ)^p in hop heights, lies above {ACCURACY_BOUND:g} of the hop. C and p "
-        "are fitted here per integrator, by least squares over the saltation points (whole run, "
-        f"with impacts) whose error lies between {ACCURACY_BAND[0]:g} and {ACCURACY_BAND[1]:g} "
-        f"H, against dt/τ with τ = {tau:.4g} s, the scene's stiffest drag response time as the "
-        "engine gives it (timing.json `stability.tau_seconds`); "
-        "`engine/src/integrate.c` (`accuracy_fits`) copies them, and "
-        "`tests/engine/test_stability.py` checks the engine's warnings against this csv's errors. "
-        "Another scene scales by its own τ.",
-        "",
-        "| integrator | C | p | points | dt at 1 % of the hop (this scene) |",
-        "|---|---|---|---|---|",
-    ]
+def accuracy_section(fits: dict[str, tuple[float, float, int]], tau: float) -> str:
+    rows = []
     for name, (c, order, n) in fits.items():
         at = tau * (ACCURACY_BOUND / c) ** (1 / order) if math.isfinite(c) else math.nan
-        lines.append(f"| {name} | {c:.4g} | {order:.4g} | {n} | {fmt(at, '.3g')} s |")
-    return lines + [""]
+        rows.append(f"| {name} | {c:.4g} | {order:.4g} | {n} | {fmt(at, '.3g')} s |")
+    return render(
+        "work_precision_accuracy",
+        bound=f"{ACCURACY_BOUND:g}",
+        band_low=f"{ACCURACY_BAND[0]:g}",
+        band_high=f"{ACCURACY_BAND[1]:g}",
+        tau=f"{tau:.4g}",
+        rows=line_block(rows),
+    )
 
 
 def write_md(
@@ -705,79 +683,10 @@ def write_md(
     elapsed: float,
     path: Path,
     single: Sequence[Point] = (),
-    accuracy: Sequence[str] = (),
+    accuracy: str = "",
 ) -> None:
     tau = consts.tau
-    lines = [
-        "# Work-precision of sedsim's integrators",
-        "",
-        "Written by `bench/work_precision.py` (`make bench`); numbers from one run of it on "
-        f"this machine ({os.cpu_count()} cores, sedsim {speed['sedsim_version']}), "
-        f"{elapsed:.0f} s in all, load average {os.getloadavg()[0]:.1f} at the end: timings "
-        "from a shared machine move by tens of percent between runs. "
-        "Raw data: `work_precision.csv`; chart: `work_precision.png` / `.svg`.",
-        "",
-        "## Problems and error measures",
-        "",
-        f"- **stokes**: a {consts.diameter * 1e6:.0f} µm grain (ρ_s = {consts.rho_s:g} kg/m³) "
-        f"settling from rest in still water (ρ_f = {consts.rho_f:g} kg/m³, "
-        f"μ = {consts.mu:g} Pa s, g = {consts.g:g} m/s², read back from the output's `scene` "
-        "attribute), `forces.drag=stokes`, no lift, no bed. "
-        f"v_t = {consts.v_t:.4g} m/s, τ = {tau:.4g} s. "
-        f"Run for T = {STOKES_DURATION_TAUS:g} τ with about {STOKES_FRAMES} frames. "
-        "**Reference**: the analytic solution. **Error** = max over frames of |z − z_exact(t)| "
-        "divided by the settling distance z0 − z_exact(T), with "
-        "z_exact(t) = z0 − v_t (t − τ (1 − e^(−t/τ))).",
-        f"- **saltation**: the default scene (0.5 mm grain, log-law flow, flat bed, lift on) "
-        f"shortened to T = {SALTATION_DURATION:g} s: the first hop, a bouncing sequence down to "
-        "rest on the bed and some sliding; every key the physics reads is set explicitly "
-        "(`bench/reference_saltation.py`'s `SaltationScene`). **Reference**: independent of the "
-        "engine, the same physics (physics.md: log law cut to 0 below z0, Schiller-Naumann drag, "
-        "shear lift from the flow at the grain's top and bottom, weight and buoyancy; the flat "
-        "bed's normal and tangential restitution at impact, resting and sliding on the bed once "
-        "a rebound is slower than 1e-7 m/s) written in Python in `bench/reference_saltation.py` "
-        "and solved by scipy's `solve_ivp` (DOP853) at rtol "
-        f"{SALTATION_REF_RTOL:g} with event location for each impact and for the kinks of the "
-        "flow, restarted at each; it shares no code with the engine. **Error** = max over the "
-        f"common frame times (every {SALTATION_INTERVAL:g} s, or every step where dt is longer) "
-        "of the 3-D distance |r − r_ref| divided by the reference's hop height "
-        f"H = max z_ref − min z_ref = {ref.height * 1e3:.4g} mm. "
-        f"Reference checked against the same solve at rtol {SALTATION_CHECK_RTOL:g}:"
-        f" they differ by {ref.self_error:.2e} H over the whole run and "
-        f"{ref.self_error_flight:.2e} H over the first flight. (Before, the reference was the "
-        "engine's own rk4 at dt = 5e-8 s, which shares the force law, the flow's cut-off and "
-        "the bed contact with what it judged: it measured convergence, not correctness.)",
-        f"- **saltation-flight**: the same runs and measure, restricted to the frames up to "
-        f"t = {ref.flight_end:.4g} s: the first flight until the grain's bottom comes within "
-        "the log law's z0 = k_s/30 of the bed, where the flow speed is cut to 0 (a kink in the "
-        "drag and lift; past it, and at the impacts, the ODE is no longer smooth). A smooth "
-        "ODE of drag, lift and weight, where each integrator shows its design order. "
-        "Reference: the same scipy solution.",
-        "",
-        "**Work** = wall time of the simulation loop (timing.json `wall_seconds`, excluding MPI "
-        "start-up). Each point is timed by a separate run of the same scene, integrator and dt "
-        f"lasting max(steps, {TIMING_STEPS:,}) steps with only two frames written ("
-        + (
-            f"the fastest of {timing_passes[0]} such runs, made in separate passes over all points"
-            if timing_passes[0] > 1
-            else "one such run; `--timing-passes N` keeps the fastest of N"
-        )
-        + "), scaled to the "
-        "accuracy run's step count (the accuracy runs themselves last a few steps at large dt "
-        "and spend their time writing frames). Runs that the engine stopped as a numerical "
-        "blow-up (exit 3), in either run, are **unstable**.",
-        "",
-        "## Measured convergence order",
-        "",
-        "Slope of log(error) against log(dt), least squares over the stable points with "
-        f"dt ≤ {STOKES_FIT_MAX_DT_OVER_TAU:g} τ (stokes) or dt ≤ {SALTATION_FIT_MAX_DT:g} s "
-        "(saltation) and error above the round-off / reference floor "
-        f"(stokes: {STOKES_FIT_FLOOR:g}; saltation: 10× the reference's own error).",
-        "",
-        "| integrator | stokes | saltation (with impacts) | saltation-flight | "
-        "ns per step (stokes / saltation, median) | largest stable dt/τ (stokes) |",
-        "|---|---|---|---|---|---|",
-    ]
+    order_rows = []
     for name in INTEGRATORS:
         cells = []
         for case in ("stokes", "saltation", "saltation-flight"):
@@ -787,55 +696,78 @@ def write_md(
             )
         ns = [fmt(median_ns(points, case, name), ".0f") for case in ("stokes", "saltation")]
         stable = largest_stable(points, "stokes", name) / tau
-        lines.append(f"| {name} | {' | '.join(cells)} | {ns[0]} / {ns[1]} | {fmt(stable, '.3g')} |")
-    lines += [
-        "",
-        '("exact to round-off": every error is below the floor, so there is no slope to fit.)',
-        "",
-        "## Recommendation for the default integrator",
-        "",
-        *recommendation,
-        "",
-        "## Observations",
-        "",
-        *notes,
-        "",
-        *accuracy,
-        *single_precision_lines(points, single),
-        "## Single-grain speed",
-        "",
-        f"Default scene, time.duration = {SPEED_DURATION:g} s, time.dt = {SPEED_DT:g} s "
-        f"({speed['steps']:,} steps, {speed['frames']:,} frames, integrator "
-        f"{speed['integrator']}), median of {speed['repeats']} runs: "
-        f"**{float(speed['steps_per_second']):,.0f} steps per second** "  # type: ignore[arg-type]
-        f"({float(speed['ns_per_step']):.0f} ns per step, "  # type: ignore[arg-type]
-        f"wall {float(speed['wall_seconds_median']):.3f} s, of which "  # type: ignore[arg-type]
-        f"{float(speed['output_seconds_median']):.3f} s writing frames). "  # type: ignore[arg-type]
-        "Also in `single_grain_speed.json`.",
-        "",
-        "## Tables",
-        "",
-        "Wall time to reach a target error (cheapest stable run with error ≤ target; "
-        "– where none did):",
-        "",
-        "| integrator | " + " | ".join(f"{c} ≤ {t:g}" for c, t in TARGETS.items()) + " |",
-        "|---" * (len(TARGETS) + 1) + "|",
-    ]
+        order_rows.append(
+            f"| {name} | {' | '.join(cells)} | {ns[0]} / {ns[1]} | {fmt(stable, '.3g')} |"
+        )
     best = {c: cheapest_to(points, c, t) for c, t in TARGETS.items()}
+    cheapest = []
     for name in INTEGRATORS:
         cells = []
         for c in TARGETS:
             p = best[c][name]
             cells.append("–" if p is None else f"{p.wall_seconds:.2e} s (dt {p.dt:.2g} s)")
-        lines.append(f"| {name} | {' | '.join(cells)} |")
-    for case, title, t in (
-        ("stokes", "Stokes settling: error", tau),
-        ("saltation", "Saltation, whole run: error", None),
-        ("saltation-flight", "Saltation, first flight only: error", None),
-    ):
-        lines += ["", f"### {title}", "", *error_table(points, case, t)]
-    lines.append("")
-    path.write_text("\n".join(lines))
+        cheapest.append(f"| {name} | {' | '.join(cells)} |")
+    errors = "".join(
+        render("work_precision_errors", title=title, table=line_block(error_table(points, case, t)))
+        for case, title, t in (
+            ("stokes", "Stokes settling: error", tau),
+            ("saltation", "Saltation, whole run: error", None),
+            ("saltation-flight", "Saltation, first flight only: error", None),
+        )
+    )
+    text = render(
+        "work_precision",
+        cores=os.cpu_count(),
+        version=speed["sedsim_version"],
+        elapsed=f"{elapsed:.0f}",
+        load=f"{os.getloadavg()[0]:.1f}",
+        diameter_um=f"{consts.diameter * 1e6:.0f}",
+        rho_s=f"{consts.rho_s:g}",
+        rho_f=f"{consts.rho_f:g}",
+        mu=f"{consts.mu:g}",
+        g=f"{consts.g:g}",
+        v_t=f"{consts.v_t:.4g}",
+        tau=f"{tau:.4g}",
+        stokes_taus=f"{STOKES_DURATION_TAUS:g}",
+        stokes_frames=STOKES_FRAMES,
+        saltation_duration=f"{SALTATION_DURATION:g}",
+        ref_rtol=f"{SALTATION_REF_RTOL:g}",
+        saltation_interval=f"{SALTATION_INTERVAL:g}",
+        height_mm=f"{ref.height * 1e3:.4g}",
+        check_rtol=f"{SALTATION_CHECK_RTOL:g}",
+        self_error=f"{ref.self_error:.2e}",
+        self_error_flight=f"{ref.self_error_flight:.2e}",
+        flight_end=f"{ref.flight_end:.4g}",
+        timing_steps=f"{TIMING_STEPS:,}",
+        timing_runs=(
+            f"the fastest of {timing_passes[0]} such runs, made in separate passes over all points"
+            if timing_passes[0] > 1
+            else "one such run; `--timing-passes N` keeps the fastest of N"
+        ),
+        stokes_fit_max=f"{STOKES_FIT_MAX_DT_OVER_TAU:g}",
+        saltation_fit_max=f"{SALTATION_FIT_MAX_DT:g}",
+        stokes_floor=f"{STOKES_FIT_FLOOR:g}",
+        orders=line_block(order_rows),
+        recommendation=line_block(recommendation),
+        notes=line_block(notes),
+        accuracy=accuracy,
+        single=single_precision_section(points, single),
+        speed_duration=f"{SPEED_DURATION:g}",
+        speed_dt=f"{SPEED_DT:g}",
+        speed_steps=f"{speed['steps']:,}",
+        speed_frames=f"{speed['frames']:,}",
+        speed_integrator=speed["integrator"],
+        speed_repeats=speed["repeats"],
+        steps_per_second=f"{float(speed['steps_per_second']):,.0f}",  # type: ignore[arg-type]
+        ns_per_step=f"{float(speed['ns_per_step']):.0f}",  # type: ignore[arg-type]
+        wall=f"{float(speed['wall_seconds_median']):.3f}",  # type: ignore[arg-type]
+        output=f"{float(speed['output_seconds_median']):.3f}",  # type: ignore[arg-type]
+        target_heads=" | ".join(f"{c} ≤ {t:g}" for c, t in TARGETS.items()),
+        target_rule="|---" * (len(TARGETS) + 1) + "|",
+        cheapest=line_block(cheapest),
+        errors=errors,
+    )
+    path.write_text(text)
 
 
 def observations(points: Sequence[Point]) -> list[str]:
@@ -1013,7 +945,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         elapsed,
         md_path,
         single,
-        accuracy_lines(fits, tau),
+        accuracy_section(fits, tau),
     )
     for name, (c, order, n) in fits.items():
         print(f"accuracy fit {name}: C = {c:.4g}, p = {order:.4g} ({n} points)")

@@ -5,10 +5,13 @@ committed report, byte for byte, where the data holds all the report says."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from .conftest import ROOT, load_bench
@@ -126,20 +129,90 @@ def scaling(tmp_path: Path, kernels: bool = True, failed: bool = True) -> str:
     return text
 
 
+def work_precision(tmp_path: Path, sections: bool = True) -> str:
+    """From the committed work_precision.csv and single_grain_speed.json, made-up constants and
+    orders, with or without the accuracy and single-precision sections: the saltation error
+    tables are the committed report's."""
+    wp = load_bench("work_precision")
+
+    def num(v: str) -> float:
+        return float(v) if v else math.nan
+
+    with open(RESULTS / "work_precision.csv", newline="") as f:
+        points = [
+            wp.Point(
+                r["case"],
+                r["integrator"],
+                num(r["dt"]),
+                num(r["dt_over_tau"]),
+                0,
+                num(r["error"]),
+                num(r["wall_seconds"]),
+                num(r["ns_per_step"]),
+                r["status"],
+            )
+            for r in csv.DictReader(f)
+        ]
+    speed = json.loads((RESULTS / "single_grain_speed.json").read_text())
+    speed.setdefault("sedsim_version", "test")
+    consts = wp.StokesConstants(1e-4, 2650.0, 998.2, 1.002e-3, 9.81)
+    ref = wp.Reference(np.zeros(2), np.zeros((2, 3)), 2.3e-3, 0.046, 1.2e-6, 3.4e-8)
+    orders = {
+        case: {name: (1.0 + k / 3, 5, "") for k, name in enumerate(wp.INTEGRATORS)}
+        for case in ("stokes", "saltation", "saltation-flight")
+    }
+    single = [
+        dataclasses.replace(p, error=p.error * 1.1)
+        for p in points
+        if p.integrator == wp.SINGLE_INTEGRATOR
+    ]
+    accuracy = wp.accuracy_section(wp.accuracy_fits(points, 0.01), 0.01)
+    path = tmp_path / "work_precision.md"
+    wp.write_md(
+        points,
+        consts,
+        ref,
+        speed,
+        orders,
+        wp.recommend(points, orders),
+        wp.observations(points),
+        100.0,
+        path,
+        single if sections else (),
+        accuracy if sections else "",
+    )
+    text = path.read_text()
+    committed = (RESULTS / "work_precision.md").read_text().splitlines()
+    tables = text[text.index("### Saltation, whole run: error") :].splitlines()
+    assert len(tables) > 10 and all(line in committed for line in tables)
+    assert ("## Accuracy hint" in text) == sections
+    assert ("## Single-precision forces" in text) == sections
+    return text
+
+
 REPORTS = {
     "output_speed": output_speed,
     "pile": pile,
     "presets": presets,
     "saltation": saltation,
 }
-# scaling.md is put together from five templates: the first case fills all but
-# scaling_no_kernels, the second that one
+# scaling.md and work_precision.md are put together from five templates each: scaling's first
+# case fills all but scaling_no_kernels, its second that one; work_precision's first fills all
+WORK_PRECISION = [
+    "work_precision",
+    "work_precision_accuracy",
+    "work_precision_errors",
+    "work_precision_floors",
+    "work_precision_single",
+]
 SCALING = ["scaling", "scaling_active", "scaling_kernels", "scaling_missing", "scaling_no_kernels"]
 SCALING_CASES = {"every-section": {}, "no-kernels-no-failures": {"kernels": False, "failed": False}}
 
 
 def test_every_template_has_a_report_here() -> None:
-    assert {p.stem for p in TEMPLATES.glob("*.md")} == set(REPORTS) | set(SCALING)
+    assert {p.stem for p in TEMPLATES.glob("*.md")} == set(REPORTS) | set(SCALING) | set(
+        WORK_PRECISION
+    )
 
 
 @pytest.mark.parametrize("name", sorted(REPORTS))
@@ -150,6 +223,11 @@ def test_the_report_is_filled_from_its_template(name: str) -> None:
 @pytest.mark.parametrize("case", sorted(SCALING_CASES))
 def test_scaling_is_filled_from_its_templates(case: str, tmp_path: Path) -> None:
     filled(scaling(tmp_path, **SCALING_CASES[case]))
+
+
+@pytest.mark.parametrize("sections", [True, False], ids=["every-section", "no-optional-sections"])
+def test_work_precision_is_filled_from_its_templates(sections: bool, tmp_path: Path) -> None:
+    filled(work_precision(tmp_path, sections))
 
 
 def test_render_refuses_a_missing_or_unused_field(
