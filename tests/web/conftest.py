@@ -34,15 +34,6 @@ START_SECONDS = 30
 TEACHER_TOKEN = "web-test-teacher"
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Every browser test in one xdist group (`--dist loadgroup`): one worker runs them all,
-    with one service and one Chromium, instead of each worker starting its own."""
-    here = Path(__file__).parent
-    for item in items:
-        if item.path.is_relative_to(here):
-            item.add_marker(pytest.mark.xdist_group("browser"))
-
-
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
