@@ -30,7 +30,9 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--disable-sync",
 ]
-START_SECONDS = 30
+# a safety net: the browser tests start with the run, while the other worker starts its own
+# service tests and a loaded machine takes its time importing the service
+START_SECONDS = 120
 TEACHER_TOKEN = "web-test-teacher"
 
 
@@ -117,7 +119,12 @@ def browser() -> Iterator[Browser]:
     if not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} is missing: `make setup` installs Debian's chromium")
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        b = p.chromium.launch(
+            executable_path=CHROMIUM,
+            headless=True,
+            args=CHROMIUM_ARGS,
+            timeout=START_SECONDS * 1000,
+        )
         yield b
         b.close()
 
