@@ -5,6 +5,9 @@ SEDSIM := engine/build/sedsim
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 export OMPI_MCA_rmaps_base_oversubscribe := 0
+# The tests start the service, the CLI and the grader many times; where the environment forbids
+# writing bytecode every start compiles every module again (and pytest rewrites every test file).
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: setup build engine run test test-fast lint format bench clean
 
