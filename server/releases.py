@@ -125,24 +125,17 @@ class Releases:
         return {r["id"] for r in reports if self.state(r)["state"] == "released"}
 
     # the instructor's review and the release
-    def preview(self, reports: list[dict[str, Any]]) -> dict[str, Any]:
-        """What a release of these reports would send (new or changed, already out) and hold."""
-        states = [self.state(r)["state"] for r in reports]
-        return {
-            "to_release": states.count("unreleased"),
-            "already_released": states.count("released"),
-            "held": states.count("held"),
-            "not_graded": states.count("not graded"),
-        }
-
     def release(self, course: str, by: str, reports: list[dict[str, Any]]) -> dict[str, Any]:
-        """Record the course's release: every graded report's version and grade, held or not."""
+        """Record the course's release: every graded report's version and grade, held or not.
+        LookupError when none of the reports is graded (nothing is recorded then)."""
         rows = []
         for r in reports:
             s = self.state(r)["state"]
             if s != "not graded":
                 g = r["grade"]
                 rows.append((r["id"], g["version"], digest(g), int(s == "held")))
+        if not rows:
+            raise LookupError("nothing graded")
         now = time.time()
         out, held = sum(1 for row in rows if not row[3]), sum(1 for row in rows if row[3])
         with self.reports._db() as db:
@@ -263,6 +256,17 @@ class Releases:
                 (report_id,),
             ).fetchall()
         return [dict(r) for r in rows]
+
+
+def counts(states: list[dict[str, Any]]) -> dict[str, int]:
+    """How many of these report states (Releases.state) a release would send, has sent, holds."""
+    words = [s["state"] for s in states]
+    return {
+        "to_release": words.count("unreleased"),
+        "already_released": words.count("released"),
+        "held": words.count("held"),
+        "not_graded": words.count("not graded"),
+    }
 
 
 def student_view(report: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:

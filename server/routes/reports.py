@@ -22,7 +22,7 @@ from server.errors import file_responses
 from server.handin import HandInRefused, evidence, fill_sweeps, printables
 from server.lab import Lab
 from server.models import ReleaseOut, ReviewDecision
-from server.releases import AWAITING, Releases, student_view
+from server.releases import AWAITING, Releases, counts, student_view
 from server.reports import (
     ReportRefused,
     Reports,
@@ -433,7 +433,7 @@ def review_queue(t: TaughtDep, reports: ReportsDep) -> dict[str, Any]:
     history = releases.history(course)
     return {
         "course": course,
-        "counts": releases.preview(listed),
+        "counts": counts([row["release"] for row in rows]),
         "queue": [row for row in rows if row["release"]["state"] == "held"],
         "reports": rows,
         "last_release": history[0] if history else None,
@@ -498,13 +498,13 @@ def release(t: TaughtDep, request: Request, lab: LabDep) -> dict[str, Any]:
     """Release the course's grades: every graded report that nothing holds goes out (to the
     LMS files, the LTI passback and its student); held ones stay back until the next release."""
     course, who, listed, releases = t.course, t.who, t.listed, t.releases
-    counts = releases.preview(listed)
-    if counts["to_release"] + counts["already_released"] + counts["held"] == 0:
+    try:
+        done = releases.release(course, who.login, listed)
+    except LookupError:
         raise HTTPException(
             409,
             f"nothing graded in course {course!r} yet: grade it first (POST /api/reports/grade)",
-        )
-    done = releases.release(course, who.login, listed)
+        ) from None
     versions = ", ".join(
         f"{r['id'][:8]} v{r['version']}{' (held)' if r['held'] else ''}" for r in done["reports"]
     )

@@ -6,15 +6,12 @@ from __future__ import annotations
 import base64
 import csv
 import io
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
 
 from grading.grade import catalog
-from server.app import create_app
-from tests.server.conftest import Lab, make_settings
+from tests.server.conftest import Lab
 
 EXERCISE = "single-grain-study"
 COURSE = "physics"
@@ -55,10 +52,9 @@ def unread_png_draft() -> dict[str, Any]:
 
 
 @pytest.fixture(scope="module")
-def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Lab]:
-    var = tmp_path_factory.mktemp("releases") / "var"
-    with TestClient(create_app(make_settings(var))) as client:
-        yield Lab(client)
+def lab(shared_lab: Lab) -> Lab:
+    """One service for the module (conftest's shared_lab): the tests follow one course along."""
+    return shared_lab
 
 
 @pytest.fixture(scope="module")
