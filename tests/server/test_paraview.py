@@ -7,6 +7,7 @@ import io
 import json
 import shutil
 import subprocess
+import time
 import zipfile
 from pathlib import Path
 
@@ -134,10 +135,11 @@ def test_the_shipped_script_shows_every_grain_at_true_size(shared_lab: Lab, tmp_
     command = [str(XVFB), "-a", str(PVPYTHON), "--force-offscreen-rendering"]
     command += [str(tmp_path / "open_in_paraview.py"), str(picture), "--view", "top"]
     command += ["--time", "0", "--width", str(WIDTH)]
-    for _ in range(2):  # X may refuse the window when Xvfb servers start at once: once more
+    for attempt in range(4):  # X may refuse the window when Xvfb servers start at once (load)
         done = subprocess.run(command, capture_output=True, text=True, timeout=150)
         if "CreateAWindow" not in done.stderr:
             break
+        time.sleep(1 + attempt)
     assert done.returncode == 0 and picture.is_file(), done.stderr[-2000:]
     h5 = shared_lab.client.get(run["links"]["files"]["particles.h5"], headers=who)
     (tmp_path / "p.h5").write_bytes(h5.content)

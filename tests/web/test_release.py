@@ -70,7 +70,8 @@ def test_review_and_release_from_the_page(
     expect(teacher.locator("#grade-status")).to_have_text("2 of 2 report(s) graded.")
     teacher.get_by_role("button", name="Check the class for shared work").click()
     expect(teacher.locator("#release-status")).to_have_text(
-        "2 report(s) checked: no shared work found."
+        "2 report(s) checked: no shared work found.",
+        timeout=60_000,  # the class check, loaded
     )
     queue = teacher.locator("#queue tbody tr")
     expect(queue).to_have_count(1)
