@@ -18,9 +18,9 @@ from grading.grade import catalog, grade_items
 from tests.grading.classgen import ROOT, Profile
 
 
-def _zip(entries: dict[str, bytes]) -> bytes:
+def _zip(entries: dict[str, bytes], compression: int = zipfile.ZIP_DEFLATED) -> bytes:
     buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(buf, "w", compression) as zf:
         for name, data in entries.items():
             zf.writestr(name, data)
     return buf.getvalue()
@@ -101,10 +101,11 @@ def test_zips_nested_1199_deep_are_one_row_and_the_batch_goes_on(
     klass: list[tuple[Profile, Bundle]], tmp_path: Path
 ) -> None:
     """Each level is a zip holding the next one: reading it all would recurse past Python's
-    limit. The grader stops at its depth limit with a row, and grades the good bundle beside it."""
+    limit. The grader stops at its depth limit with a row, and grades the good bundle beside it.
+    The levels are stored, not deflated: deflating each level again is most of the test's time."""
     nested = to_zip(klass[0][1])
     for level in range(1199):
-        nested = _zip({f"level{level}.zip": nested})
+        nested = _zip({f"level{level}.zip": nested}, zipfile.ZIP_STORED)
     inbox = tmp_path / "inbox"
     inbox.mkdir()
     (inbox / "deep.zip").write_bytes(nested)
