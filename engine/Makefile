@@ -77,8 +77,9 @@ build/aarch64:
 	mkdir -p $@
 
 # the engine under AddressSanitizer and UndefinedBehaviorSanitizer, for the fuzz tests
-# (tests/engine/test_fuzz.py): any report ends the run with exit 99
-SANITIZE = -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+# (tests/engine/test_fuzz.py): any report ends the run with exit 99; line tables only (-g1) are
+# all a report's stack needs, and integrate.c compiles in three quarters of the time
+SANITIZE = -O1 -g1 -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
 SAN_OBJ = $(SRC:src/%.c=build/sanitize/obj/%.o)
 sanitize: build/sanitize/sedsim
 build/sanitize/sedsim: $(SAN_OBJ)
