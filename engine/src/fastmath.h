@@ -155,29 +155,28 @@ HOT_INLINE double fast_exp(double y)
 }
 
 /* x^0.3435 = Re^0.687 of x = Re^2 (the Schiller-Naumann drag), for 0 <= x < 2^20 (x below
- * 2^-200 is taken there, where 1 + 0.15 Re^0.687 is 1 to the last bit): x = m 2^e with m in
- * [1, 2), x^0.3435 = 2^(0.3435 e) m^0.3435, the first read from a table by e, the second a
- * polynomial of degree 16 in m - 3/2 by Estrin's scheme (near-minimax: truncation about 1e-15).
- * One table read and no division, where e^(0.3435 ln x) takes two and one
- * (bench/results/engine_notes.md, "The advance on AVX2").             error ~4e-15 relative */
+ * 2^-200 is taken there, where 1 + 0.15 Re^0.687 is 1 to the last bit): c, the nearest to x of
+ * the centres with 5 bits of mantissa (32 to a binade), is x's bits rounded; 1 + t = x (1/c)
+ * with |t| <= 1/64 (fast_log's division), x^0.3435 = (1/c)^-0.3435 (1 + t)^0.3435, the first
+ * read from a table by x's rounded bits (exponent and top mantissa bits at once), the second a
+ * polynomial of degree 6 in t by Estrin's scheme (near-minimax: truncation below 1e-16). One
+ * table read and one division (bench/results/engine_notes.md, "The drag's power by 32 centres
+ * a binade").                                                        error ~2e-15 relative */
 HOT_INLINE double fast_drag_power(double x)
 {
     x = blend(x >= 0x1p-200, blend(x < 0x1p20, x, 0x1.fffffffffffffp19), 0x1p-200);
-    const uint64_t bits = fastmath_double_to_bits(x);
-    const double u =
-        fastmath_bits_to_double((bits & 0xfffffffffffffull) | 0x3ff0000000000000ull) - 1.5;
-    const uint64_t k = (bits >> 52) - (uint64_t)(1023 + FASTMATH_DRAG_LOWEST);
-    const double *c = fastmath_drag_poly;
-    const double u2 = u * u, u4 = u2 * u2, u8 = u4 * u4, u16 = u8 * u8;
-    const double a0 = MUL_ADD(c[1], u, c[0]), a1 = MUL_ADD(c[3], u, c[2]);
-    const double a2 = MUL_ADD(c[5], u, c[4]), a3 = MUL_ADD(c[7], u, c[6]);
-    const double a4 = MUL_ADD(c[9], u, c[8]), a5 = MUL_ADD(c[11], u, c[10]);
-    const double a6 = MUL_ADD(c[13], u, c[12]), a7 = MUL_ADD(c[15], u, c[14]);
-    const double b0 = MUL_ADD(a1, u2, a0), b1 = MUL_ADD(a3, u2, a2);
-    const double b2 = MUL_ADD(a5, u2, a4), b3 = MUL_ADD(a7, u2, a6);
-    const double d0 = MUL_ADD(b1, u4, b0), d1 = MUL_ADD(b3, u4, b2);
-    const double p = MUL_ADD(c[16], u16, MUL_ADD(d1, u8, d0));
-    return fastmath_drag_scale[k] * p;
+    const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_DRAG_BITS));
+    const uint64_t k = (rounded >> (52 - FASTMATH_DRAG_BITS)) -
+                       ((uint64_t)(1023 + FASTMATH_DRAG_LOWEST) << FASTMATH_DRAG_BITS);
+    const double c =
+        fastmath_bits_to_double(rounded & ~((1ull << (52 - FASTMATH_DRAG_BITS)) - 1));
+    const double t = MUL_ADD(x, 1.0 / c, -1.0);
+    const double *p = fastmath_drag_poly;
+    const double t2 = t * t, t4 = t2 * t2;
+    const double a0 = MUL_ADD(p[1], t, p[0]), a1 = MUL_ADD(p[3], t, p[2]);
+    const double a2 = MUL_ADD(p[5], t, p[4]);
+    const double q = MUL_ADD(MUL_ADD(p[6], t2, a2), t4, MUL_ADD(a1, t2, a0));
+    return fastmath_drag_scale[k] * q;
 }
 
 /* The same in single precision (forces.precision=single), with the terms a single needs:

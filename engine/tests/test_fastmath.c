@@ -37,6 +37,19 @@ int main(int argc, char **argv)
         if (rlf > worst_logf) worst_logf = rlf;
         if (ref > worst_expf) worst_expf = ref;
     }
+    /* fast_drag_power at both ends of every centre's interval (where its polynomial errs most)
+     * and at the centre itself, over the binades the drag meets (Re^2 from 2^-80 to 2^20) */
+    for (int e = -80; e < 20; e++)
+        for (int k = 0; k < (1 << FASTMATH_DRAG_BITS); k++) {
+            const double step = 0x1p-52, half = 1.0 / (2 << FASTMATH_DRAG_BITS);
+            const double c = 1.0 + (double)k / (1 << FASTMATH_DRAG_BITS);
+            const double ms[4] = {c, fmax(1.0, c - half), c + half - step, fmin(c + half, 2.0) - step};
+            for (int j = 0; j < 4; j++) {
+                const double re2 = ldexp(ms[j], e);
+                const double rd = fabs(fast_drag_power(re2) / pow(re2, 0.3435) - 1.0);
+                if (rd > worst_drag) worst_drag = rd;
+            }
+        }
     /* the edges: x below the normal range gives 0; exact values where they exist */
     int bad = fast_power(0.0, 0.687) != 0.0 || fast_power(1e-320, 0.687) != 0.0 ||
               fast_log(1.0) != 0.0 || !(fast_drag_power(0.0) < 1e-20) ||
@@ -46,6 +59,6 @@ int main(int argc, char **argv)
               !(fast_exp_single(-1000.0f) < 1e-37f) || !isfinite(fast_exp_single(1000.0f));
     printf("max relative error: x^0.687 %.3g, (Re^2)^0.3435 %.3g, ln x %.3g, e^y %.3g; single: ln x "
            "%.3g, e^y %.3g; edges %s\n", worst_pow, worst_drag, worst_log, worst_exp, worst_logf, worst_expf, bad ? "WRONG" : "ok");
-    return bad || count <= 0 || worst_pow > 1e-14 || worst_drag > 1e-14 || worst_log > 1e-14 || worst_exp > 1e-14 ||
+    return bad || count <= 0 || worst_pow > 1e-14 || worst_drag > 5e-15 || worst_log > 1e-14 || worst_exp > 1e-14 ||
            worst_logf > 4e-7 || worst_expf > 4e-7;
 }

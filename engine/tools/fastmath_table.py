@@ -2,7 +2,9 @@
 
 - ln c for the centres c = 1 + k/N, k = 0..N, N = 512, that fast_log rounds the mantissa of
   its argument to (fast_log_single needs no table);
-- 2^(j/64), j = 0..63, that fast_exp scales its polynomial by.
+- 2^(j/64), j = 0..63, that fast_exp scales its polynomial by;
+- fast_drag_power's x^0.3435 at the centres 1 + k/32 of each binade 2^-200..2^20 (as (1/c)^-0.3435
+  of the rounded 1/c it divides out), and its polynomial in x/c - 1.
 
     python3 engine/tools/fastmath_table.py > engine/src/fastmath_table.h
 
@@ -22,7 +24,8 @@ EXP_BITS = 6  # fast_exp: 2^(j/64)
 DRAG_POWER = Decimal("0.3435")  # fast_drag_power: x^0.3435 = Re^0.687 for x = Re^2
 DRAG_LOWEST = -200  # its binary exponents: 2^-200 <= x < 2^20
 DRAG_HIGHEST = 19
-DRAG_DEGREE = 16  # its polynomial in the mantissa
+DRAG_BITS = 5  # its centres: 32 to a binade
+DRAG_DEGREE = 6  # its polynomial in x / centre - 1
 
 
 def print_array(ctype: str, name: str, size: str, values: list[float], literal: str) -> None:
@@ -66,18 +69,26 @@ def ln2_fraction() -> Fraction:
     return sum((Fraction(1, k * 2**k) for k in range(1, 120)), Fraction(0))
 
 
-def drag_power_table(p: Decimal, lowest: int, highest: int, degree: int) -> None:
-    """x^p = 2^(p e) m^p for x = m 2^e, m in [1, 2): 2^(p e) for e = lowest..highest, each the
-    double nearest to it, and m^p as a polynomial in u = m - 3/2 of the given degree: the
-    interpolant at the Chebyshev nodes of [1, 2] (within a small factor of the best one), in
-    50-digit arithmetic, its coefficients rounded to doubles."""
+def drag_power_table(p: Decimal, lowest: int, highest: int, bits: int, degree: int) -> None:
+    """x^p for x = c (1 + t), c the centre nearest to x of those with `bits` bits of mantissa
+    (1 + k/2^bits, k = 0..2^bits-1, times 2^e for e = lowest..highest, and 2^(highest+1) where
+    the rounding carries), 1 + t = x RN(1/c) as fast_drag_power takes it: the table holds
+    RN(1/c)^-p, each the double nearest to it, and (1 + t)^p is a polynomial of the given
+    degree, the interpolant at the Chebyshev nodes of |t| <= 2^-(bits+1) (within a small factor
+    of the best one), in 50-digit arithmetic, its coefficients rounded to doubles."""
     getcontext().prec = 50
-    scale = [float(Decimal(2) ** (p * e)) for e in range(lowest, highest + 1)]
+    steps = 1 << bits
+    scale = []
+    for e in range(lowest, highest + 2):
+        for k in range(steps if e <= highest else 1):
+            inverse = Decimal(1.0 / (1.0 + k / steps)) / Decimal(2) ** e  # RN(1/c), exactly
+            scale.append(float(inverse ** (-p)))
+    half = Decimal(1) / (2 * steps) * Decimal("1.0001")  # |t|, and the rounding of 1/c
     nodes = degree + 1
     pi = Decimal("3.14159265358979323846264338327950288419716939937510")
     ts = [cos_decimal(pi * (2 * j + 1) / (2 * nodes)) for j in range(nodes)]
-    fs = [(Decimal("1.5") + t / 2) ** p for t in ts]
-    # Chebyshev coefficients a_k, then the monomials of sum a_k T_k(t) (t = 2 u in [-1, 1])
+    fs = [(1 + half * t) ** p for t in ts]
+    # Chebyshev coefficients a_k, then the monomials of sum a_k T_k(s) (t = half s, s in [-1, 1])
     a = []
     for k in range(nodes):
         total = sum(f * chebyshev_t(k, t) for f, t in zip(fs, ts, strict=True))
@@ -88,18 +99,19 @@ def drag_power_table(p: Decimal, lowest: int, highest: int, degree: int) -> None
         tk = before if k == 0 else now
         for i, c in enumerate(tk):
             mono[i] += a[k] * c
-        if k >= 1:  # T_(k+1) = 2 t T_k - T_(k-1)
+        if k >= 1:  # T_(k+1) = 2 s T_k - T_(k-1)
             after = [Decimal(0)] + [2 * c for c in now]
             for i, c in enumerate(before):
                 after[i] -= c
             before, now = now, after
-    coefficients = [float(c * 2**i) for i, c in enumerate(mono)]  # in u = t / 2
+    coefficients = [float(c / half**i) for i, c in enumerate(mono)]  # in t = half s
     print(f"#define FASTMATH_DRAG_LOWEST ({lowest})")
     print(f"#define FASTMATH_DRAG_HIGHEST {highest}")
+    print(f"#define FASTMATH_DRAG_BITS {bits}")
     print_array(
         "double",
         "fastmath_drag_scale",
-        "FASTMATH_DRAG_HIGHEST - FASTMATH_DRAG_LOWEST + 1",
+        "((FASTMATH_DRAG_HIGHEST - FASTMATH_DRAG_LOWEST + 1) << FASTMATH_DRAG_BITS) + 1",
         scale,
         "",
     )
@@ -131,7 +143,7 @@ def main() -> None:
     print("/* fastmath_table.h: written by engine/tools/fastmath_table.py; do not edit. */")
     log_table(BITS)
     exp_table(EXP_BITS)
-    drag_power_table(DRAG_POWER, DRAG_LOWEST, DRAG_HIGHEST, DRAG_DEGREE)
+    drag_power_table(DRAG_POWER, DRAG_LOWEST, DRAG_HIGHEST, DRAG_BITS, DRAG_DEGREE)
 
 
 if __name__ == "__main__":
