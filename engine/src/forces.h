@@ -41,6 +41,17 @@ static const ForceLaw sediment_law __attribute__((unused)) = {PROFILE_LOG, DRAG_
 static const ForceLaw sediment_law_single __attribute__((unused)) = {
     PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, false, false, true, false, false};
 
+/* Whether the law gives a grain an acceleration along x or y besides the drag (else those
+ * parts are 0: forces_of_grains leaves their arrays alone) */
+HOT_INLINE bool law_has_ax(const ForceLaw law)
+{
+    return law.slope || law.magnus;
+}
+HOT_INLINE bool law_has_ay(const ForceLaw law)
+{
+    return law.magnus;
+}
+
 /* Whether a scene's law is the sediment law, in either precision (spin decay only matters with
  * the Magnus force). */
 static inline bool is_sediment_law(const ForceLaw *law)

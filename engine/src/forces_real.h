@@ -178,16 +178,18 @@ HOT_INLINE REAL_NAME(Accel) REAL_NAME(forces_at)(const Physics *ph, const ForceL
 
 /* The flow and the forces of the n grains lo..lo+n-1 (force constants in slot lo + j, or in 0
  * for alike grains) at heights z[j] with velocities (vx, vy, vz)[j], into the arrays of their
- * acceleration parts; the flow at their centres, tops and bottoms goes through u_centre, u_top
- * and u_bottom. The flow of all grains first, then the drag, then the other forces: three
- * loops, which make better vector code than one large one (a loop that does more runs out of
- * registers; the drag's polynomial alone takes most of them). */
+ * acceleration parts; the flow at their centres, tops and bottoms goes to u_centre (which is
+ * also the parts' ufx), u_top and u_bottom. ax and ay are written only where the law gives
+ * them (law_has_ax, law_has_ay: else they are 0, and the integrators take them so), so that
+ * the usual sediment law stores no zeros. The flow of all grains first, then the drag, then
+ * the other forces: three loops, which make better vector code than one large one (a loop
+ * that does more runs out of registers). */
 HOT_INLINE void REAL_NAME(forces_of_grains)(
     const Physics *ph, const ForceLaw law, const Grains *g, size_t lo, size_t n, const bool alike,
     const REAL *restrict z, const REAL *restrict vx, const REAL *restrict vy,
     const REAL *restrict vz, REAL *restrict u_centre, REAL *restrict u_top,
-    REAL *restrict u_bottom, REAL *restrict rate, REAL *restrict ufx, REAL *restrict ax,
-    REAL *restrict ay, REAL *restrict az)
+    REAL *restrict u_bottom, REAL *restrict rate, REAL *restrict ax, REAL *restrict ay,
+    REAL *restrict az)
 {
     for (size_t j = 0; j < n; j++) {
         REAL_NAME(FluidSample) u = REAL_NAME(fluid_sample)(ph, law, g, alike ? 0 : lo + j, z[j]);
@@ -215,11 +217,14 @@ HOT_INLINE void REAL_NAME(forces_of_grains)(
             if (!REAL_NAME(drag_viscous)(rps * rps * speed2))
                 rate[k] = REAL_NAME(drag_rate_newton)(REAL_OF(g->quad_rate[c]), speed2);
         }
+    const bool has_ax = law_has_ax(law), has_ay = law_has_ay(law);
     for (size_t j = 0; j < n; j++) {
         const REAL_NAME(FluidSample) u = {u_centre[j], u_top[j], u_bottom[j]};
         REAL_NAME(Accel) A = REAL_NAME(others_from_sample)(ph, law, g, alike ? 0 : lo + j, u,
                                                            vx[j], vy[j], vz[j]);
-        ufx[j] = A.ufx, ax[j] = A.ax, ay[j] = A.ay, az[j] = A.az;
+        if (has_ax) ax[j] = A.ax;
+        if (has_ay) ay[j] = A.ay;
+        az[j] = A.az;
     }
 }
 

@@ -430,8 +430,8 @@ typedef struct BlockAccel {
 /* forces.precision=single: the forces' input, the flow and the forces of a block, in single. */
 typedef struct BlockSingle {
     float z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK];
-    float u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK];
-    float rate[BLOCK], ufx[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK];
+    float u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* u_centre: also the parts' ufx */
+    float rate[BLOCK], ax[BLOCK], ay[BLOCK], az[BLOCK];
 } BlockSingle;
 
 /* A block's working arrays: the flow and the forces at the start of the step; the state at the
@@ -440,7 +440,7 @@ typedef struct BlockSingle {
 typedef struct Block {
     double x0[BLOCK], y0[BLOCK], z0[BLOCK], vz0[BLOCK];
     double x[BLOCK], y[BLOCK], z[BLOCK], vx[BLOCK], vy[BLOCK], vz[BLOCK]; /* new state */
-    double u_centre[BLOCK], u_top[BLOCK], u_bottom[BLOCK]; /* the flow, m/s */
+    double u_top[BLOCK], u_bottom[BLOCK]; /* the flow, m/s (at the centre: BlockAccel.ufx) */
     BlockAccel first, second; /* the forces at the start and at a two-stage integrator's
                                  second point (whose position and velocity sit in z, vx, ...) */
     BlockSingle single;
@@ -569,24 +569,26 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
 
 /* The forces on the n grains of a block at heights z[j] with velocities (vx, vy, vz)[j], in the
  * law's precision: in single, the heights and velocities are rounded to single first and the
- * forces taken back to double after. */
+ * forces taken back to double after. ax and ay only where the law gives them (block_accel). */
 HOT_INLINE void block_forces(const Stepper *st, const ForceLaw law, const Grains *g, size_t lo,
                              size_t n, const bool alike, const double *z, const double *vx,
                              const double *vy, const double *vz, Block *b, BlockAccel *out)
 {
     if (!law.single) {
-        forces_of_grains(&st->physics, law, g, lo, n, alike, z, vx, vy, vz, b->u_centre, b->u_top,
-                         b->u_bottom, out->rate, out->ufx, out->ax, out->ay, out->az);
+        forces_of_grains(&st->physics, law, g, lo, n, alike, z, vx, vy, vz, out->ufx, b->u_top,
+                         b->u_bottom, out->rate, out->ax, out->ay, out->az);
         return;
     }
     BlockSingle *s = &b->single;
     for (size_t j = 0; j < n; j++)
         s->z[j] = (float)z[j], s->vx[j] = (float)vx[j], s->vy[j] = (float)vy[j], s->vz[j] = (float)vz[j];
     forces_of_grains_single(&st->physics, law, g, lo, n, alike, s->z, s->vx, s->vy, s->vz,
-                            s->u_centre, s->u_top, s->u_bottom, s->rate, s->ufx, s->ax, s->ay, s->az);
+                            s->u_centre, s->u_top, s->u_bottom, s->rate, s->ax, s->ay, s->az);
+    const bool has_ax = law_has_ax(law), has_ay = law_has_ay(law);
     for (size_t j = 0; j < n; j++) {
-        out->rate[j] = s->rate[j], out->ufx[j] = s->ufx[j], out->ax[j] = s->ax[j];
-        out->ay[j] = s->ay[j], out->az[j] = s->az[j];
+        out->rate[j] = s->rate[j], out->ufx[j] = s->u_centre[j], out->az[j] = s->az[j];
+        if (has_ax) out->ax[j] = s->ax[j];
+        if (has_ay) out->ay[j] = s->ay[j];
     }
 }
 
@@ -597,17 +599,20 @@ HOT_INLINE double fmin_fast(double a, double b)
     return a < b ? a : b;
 }
 
-HOT_INLINE Accel block_accel(const BlockAccel *a, size_t j)
+/* Grain j's acceleration parts; those the law does not give are 0 (forces_of_grains writes
+ * none of them) */
+HOT_INLINE Accel block_accel(const BlockAccel *a, size_t j, const ForceLaw law)
 {
-    return (Accel){a->rate[j], a->ufx[j], a->ax[j], a->ay[j], a->az[j]};
+    return (Accel){a->rate[j], a->ufx[j], law_has_ax(law) ? a->ax[j] : 0.0,
+                   law_has_ay(law) ? a->ay[j] : 0.0, a->az[j]};
 }
 
 /* The forces of a block taken at velocities less the fluctuations (turbulence.h), made those in
  * the fluctuating flow. */
-static void block_turbulence_add(BlockAccel *a, const Block *b, size_t n)
+static void block_turbulence_add(BlockAccel *a, const Block *b, size_t n, const ForceLaw law)
 {
     for (size_t j = 0; j < n; j++) {
-        Accel A = block_accel(a, j);
+        Accel A = block_accel(a, j, law);
         turbulence_add(&A, b->eddy_u[j], b->eddy_w[j]);
         a->ufx[j] = A.ufx, a->az[j] = A.az;
     }
@@ -648,20 +653,20 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         vx_seen = b->eddy_vx, vz_seen = b->eddy_vz;
     }
     block_forces(st, law, g, lo, n, alike, Z + lo, vx_seen, VY + lo, vz_seen, b, &b->first);
-    if (turbulent) block_turbulence_add(&b->first, b, n);
+    if (turbulent) block_turbulence_add(&b->first, b, n, law);
     const bool two_stage = integrator == INT_VERLET || integrator == INT_EXPONENTIAL;
     if (two_stage) {
         for (size_t j = 0; j < n; j++) {
             const double x[3] = {X[lo + j], Y[lo + j], Z[lo + j]};
             const double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
-            const Accel A0 = block_accel(&b->first, j);
+            const Accel A0 = block_accel(&b->first, j, law);
             double xs[3], vs[3];
             second_stage_point(st, integrator, &A0, x, v, xs, vs);
             b->z[j] = xs[2], b->vx[j] = vs[0], b->vy[j] = vs[1], b->vz[j] = vs[2];
             if (turbulent) b->vx[j] -= b->eddy_u[j], b->vz[j] -= b->eddy_w[j];
         }
         block_forces(st, law, g, lo, n, alike, b->z, b->vx, b->vy, b->vz, b, &b->second);
-        if (turbulent) block_turbulence_add(&b->second, b, n);
+        if (turbulent) block_turbulence_add(&b->second, b, n, law);
     }
     /* the integrator and the checks. One- and two-stage integrators write the new state in
      * place (`ivdep`: the log table is not among the grains' arrays); the compiler makes no
@@ -679,9 +684,9 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         double v[3] = {VX[lo + j], VY[lo + j], VZ[lo + j]};
         const double x0[3] = {x[0], x[1], x[2]};
         b->x0[j] = x[0], b->y0[j] = x[1], b->z0[j] = x[2], b->vz0[j] = v[2];
-        const Accel A0 = block_accel(&b->first, j);
+        const Accel A0 = block_accel(&b->first, j, law);
         if (two_stage) {
-            const Accel A1 = block_accel(&b->second, j);
+            const Accel A1 = block_accel(&b->second, j, law);
             second_stage_step(st, integrator, &A0, &A1, x, v);
         } else {
             const double eddy[2] = {turbulent ? b->eddy_u[j] : 0.0, turbulent ? b->eddy_w[j] : 0.0};

@@ -65,12 +65,11 @@ static volatile double sink; /* keeps results alive */
  * and makes vector code). */
 enum { FORCE_BLOCK = 256 };
 typedef struct ForceBlock {
-    double u_centre[FORCE_BLOCK], u_top[FORCE_BLOCK], u_bottom[FORCE_BLOCK];
+    double u_top[FORCE_BLOCK], u_bottom[FORCE_BLOCK];
     double rate[FORCE_BLOCK], ufx[FORCE_BLOCK], ax[FORCE_BLOCK], ay[FORCE_BLOCK], az[FORCE_BLOCK];
     float z[FORCE_BLOCK], vx[FORCE_BLOCK], vy[FORCE_BLOCK], vz[FORCE_BLOCK];
     float uc_s[FORCE_BLOCK], ut_s[FORCE_BLOCK], ub_s[FORCE_BLOCK];
-    float rate_s[FORCE_BLOCK], ufx_s[FORCE_BLOCK], ax_s[FORCE_BLOCK], ay_s[FORCE_BLOCK],
-        az_s[FORCE_BLOCK];
+    float rate_s[FORCE_BLOCK], ax_s[FORCE_BLOCK], ay_s[FORCE_BLOCK], az_s[FORCE_BLOCK];
 } ForceBlock;
 
 HOT_INLINE void force_law(const Physics *ph, const ForceLaw law, const Grains *g, size_t n,
@@ -78,6 +77,7 @@ HOT_INLINE void force_law(const Physics *ph, const ForceLaw law, const Grains *g
 {
     ForceBlock b;
     const Physics p = *ph;
+    const bool has_ax = law_has_ax(law), has_ay = law_has_ay(law);
     for (size_t lo = 0; lo < n; lo += FORCE_BLOCK) {
         const size_t m = n - lo < FORCE_BLOCK ? n - lo : FORCE_BLOCK;
         if (law.single) {
@@ -85,16 +85,18 @@ HOT_INLINE void force_law(const Physics *ph, const ForceLaw law, const Grains *g
                 b.z[j] = (float)g->z[lo + j], b.vx[j] = (float)g->vx[lo + j],
                 b.vy[j] = (float)g->vy[lo + j], b.vz[j] = (float)g->vz[lo + j];
             forces_of_grains_single(&p, law, g, lo, m, true, b.z, b.vx, b.vy, b.vz, b.uc_s, b.ut_s,
-                                    b.ub_s, b.rate_s, b.ufx_s, b.ax_s, b.ay_s, b.az_s);
-            for (size_t j = 0; j < m; j++)
-                b.rate[j] = b.rate_s[j], b.ufx[j] = b.ufx_s[j], b.ax[j] = b.ax_s[j],
-                b.ay[j] = b.ay_s[j], b.az[j] = b.az_s[j];
+                                    b.ub_s, b.rate_s, b.ax_s, b.ay_s, b.az_s);
+            for (size_t j = 0; j < m; j++) {
+                b.rate[j] = b.rate_s[j], b.ufx[j] = b.uc_s[j], b.az[j] = b.az_s[j];
+                if (has_ax) b.ax[j] = b.ax_s[j];
+                if (has_ay) b.ay[j] = b.ay_s[j];
+            }
         } else
             forces_of_grains(&p, law, g, lo, m, true, g->z + lo, g->vx + lo, g->vy + lo,
-                             g->vz + lo, b.u_centre, b.u_top, b.u_bottom, b.rate, b.ufx, b.ax,
-                             b.ay, b.az);
+                             g->vz + lo, b.ufx, b.u_top, b.u_bottom, b.rate, b.ax, b.ay, b.az);
         for (size_t j = 0; j < m; j++)
-            out[lo + j] = b.rate[j] + b.ufx[j] + b.ax[j] + b.ay[j] + b.az[j];
+            out[lo + j] = b.rate[j] + b.ufx[j] + (has_ax ? b.ax[j] : 0.0) +
+                          (has_ay ? b.ay[j] : 0.0) + b.az[j];
     }
 }
 HOT_INLINE void flow(const Physics *ph, const ForceLaw law, const Grains *g, size_t n,
