@@ -154,8 +154,9 @@ HOT_INLINE double fast_exp(double y)
     return p * fastmath_bits_to_double(step + ((i_bits >> FASTMATH_EXP_BITS) << 52));
 }
 
-/* x^0.3435 = Re^0.687 of x = Re^2 (the Schiller-Naumann drag), for 0 <= x < 2^20 (x below
- * 2^-200 is taken there, where 1 + 0.15 Re^0.687 is 1 to the last bit): c, the nearest to x of
+/* x^0.3435 = Re^0.687 of x = Re^2 (the Schiller-Naumann drag), for 0 <= x < 2^20, taken at
+ * x + 2^-200 (one addition where a clamp is a compare and a blend: it leaves x above 2^-147 as
+ * it is, and moves 1 + 0.15 Re^0.687 by less than 1e-21 below): c, the nearest to x of
  * the centres with 5 bits of mantissa (32 to a binade), is x's bits rounded; 1 + t = x (1/c)
  * with |t| <= 1/64 (fast_log's division), x^0.3435 = (1/c)^-0.3435 (1 + t)^0.3435, the first
  * read from a table by x's rounded bits (exponent and top mantissa bits at once), the second a
@@ -164,7 +165,7 @@ HOT_INLINE double fast_exp(double y)
  * a binade").                                                        error ~2e-15 relative */
 HOT_INLINE double fast_drag_power(double x)
 {
-    x = blend(x >= 0x1p-200, blend(x < 0x1p20, x, 0x1.fffffffffffffp19), 0x1p-200);
+    x = blend(x < 0x1p20, x + 0x1p-200, 0x1.fffffffffffffp19);
     const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_DRAG_BITS));
     const uint64_t k = (rounded >> (52 - FASTMATH_DRAG_BITS)) -
                        ((uint64_t)(1023 + FASTMATH_DRAG_LOWEST) << FASTMATH_DRAG_BITS);
