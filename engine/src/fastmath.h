@@ -4,11 +4,12 @@
  * Schiller-Naumann drag needs Re^0.687 and the log law ln(z/z0) (three times with lift) for
  * every grain at every stage: with libm's pow and log they were a third of a step, and libm
  * calls keep a loop scalar. Here
- *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the nearest of the 513 centres
- *         1, 1 + 1/512, ..., 2, so |r| <= 1/1024 and ln(1 + r) is a degree-4 polynomial
- *         (truncation below 2e-16); ln x = e ln 2 + ln c + ln(1 + r). ln c is read from a
- *         table, 1/c divided out: on AVX2 a table read is four scalar loads behind four moves
- *         of the index out of the vector register, where a division is one instruction
+ *   ln x: x = m 2^e with m in [1, 2); x = c 2^e (1 + r) with c 2^e the nearest to x of the
+ *         centres 1, 1 + 1/512, ..., 2 of each binade (x's bits rounded: c = 2 is the next
+ *         binade's 1), so |r| <= 1/1024 and ln(1 + r) is a degree-4 polynomial (truncation
+ *         below 2e-16); ln x = e ln 2 + ln c + ln(1 + r). ln c is read from a table, 1/(c 2^e)
+ *         divided out of x: on AVX2 a table read is four scalar loads behind four moves of the
+ *         index out of the vector register, where a division is one instruction
  *         (bench/results/engine_notes.md, "The force loop on AVX2").
  *                                              error ~2e-15 absolute (+ 3e-17 |ln x|)
  *   e^y:  y = (64 n + j) ln 2 / 64 + r with |r| <= ln 2 / 128; e^r from its Taylor series to
@@ -17,8 +18,8 @@
  *   x^p = e^(p ln x).                                                error ~2e-15 relative
  * Vector and scalar code run the same operations (fused multiply-adds are spelled out, never
  * left to the compiler), so a grain's result does not depend on where it sits in an array.
- * Domains: fast_log for normal positive x (DBL_MIN..DBL_MAX; others give an unspecified value,
- * callers guard), fast_exp clamps y to [-708, 709], fast_power gives 0 for x < DBL_MIN. */
+ * Domains: fast_log for normal positive x below 2^1023 (where 1/(c 2^e) is normal; others give an
+ * unspecified value, callers guard), fast_exp clamps y to [-708, 709], fast_power gives 0 for x < DBL_MIN. */
 #ifndef SEDSIM_FASTMATH_H
 #define SEDSIM_FASTMATH_H
 
@@ -95,23 +96,22 @@ HOT_INLINE float blend_single(int when, float a, float b)
 
 HOT_INLINE double fast_log(double x)
 {
-    uint64_t bits = fastmath_double_to_bits(x);
+    /* the centre nearest to x, c 2^e with c = 1 + k/N (k = N is 2^(e+1), the carry into the
+     * exponent), from x's bits rounded to FASTMATH_LOG_BITS bits of mantissa; x (1/(c 2^e))
+     * is m (1/c) with the table's correctly rounded 1/c */
+    const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_LOG_BITS));
+    const double centre =
+        fastmath_bits_to_double(rounded & ~((1ull << (52 - FASTMATH_LOG_BITS)) - 1));
     /* the exponent as a double with no integer conversion (AVX2 has none for 64-bit integers):
      * its bits put under the mantissa of 2^52 */
-    double e = fastmath_bits_to_double((bits >> 52) | 0x4330000000000000ull) - (0x1p52 + 1023.0);
-    uint64_t mantissa = bits & 0xfffffffffffffull;
-    /* the centre nearest to m: the mantissa rounded to FASTMATH_LOG_BITS bits (k = N is c = 2,
-     * the carry into the exponent); 1/c divided is the table's correctly rounded 1/c */
-    const uint64_t rounded = mantissa + (1ull << (51 - FASTMATH_LOG_BITS));
-    uint64_t k = rounded >> (52 - FASTMATH_LOG_BITS);
-    const double c = fastmath_bits_to_double(
-        (rounded & ~((1ull << (52 - FASTMATH_LOG_BITS)) - 1)) + 0x3ff0000000000000ull);
-    double m = fastmath_bits_to_double(mantissa | 0x3ff0000000000000ull);
-    double r = MUL_ADD(m, 1.0 / c, -1.0), r2 = r * r;
+    const double e =
+        fastmath_bits_to_double((rounded >> 52) | 0x4330000000000000ull) - (0x1p52 + 1023.0);
+    const uint64_t k = (rounded >> (52 - FASTMATH_LOG_BITS)) & (FASTMATH_LOG_INTERVALS - 1);
+    const double r = MUL_ADD(x, 1.0 / centre, -1.0), r2 = r * r;
     /* ln(1 + r) = r + r^2 (-1/2 + r/3 - r^2/4), by Estrin's scheme (a short chain of dependent
      * operations, so that one grain alone does not wait on a long Horner chain) */
-    double q = MUL_ADD(r2, -1.0 / 4.0, MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0));
-    double log1p_r = MUL_ADD(r2, q, r);
+    const double q = MUL_ADD(r2, -1.0 / 4.0, MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0));
+    const double log1p_r = MUL_ADD(r2, q, r);
     return MUL_ADD(e, FASTMATH_LN2, fastmath_log_centre[k] + log1p_r);
 }
 

@@ -1,7 +1,7 @@
 /* fastmath_table.h: written by engine/tools/fastmath_table.py; do not edit. */
 #define FASTMATH_LOG_BITS 9
 #define FASTMATH_LOG_INTERVALS (1 << FASTMATH_LOG_BITS)
-static const double fastmath_log_centre[FASTMATH_LOG_INTERVALS + 1] __attribute__((unused)) = {
+static const double fastmath_log_centre[FASTMATH_LOG_INTERVALS] __attribute__((unused)) = {
     -0x0.0p+0, 0x1.ff802a9ab11e6p-10, 0x1.ff00aa2b10ba0p-9, 0x1.7ee11ebd82ec4p-8,
     0x1.fe02a6b106799p-8, 0x1.3e7295d25a7d5p-7, 0x1.7dc475f810a69p-7, 0x1.bcf712c743853p-7,
     0x1.fc0a8b0fc03c4p-7, 0x1.1d7f7eb9eebf1p-6, 0x1.3cea44346a584p-6, 0x1.5c45a51b8d393p-6,
@@ -130,7 +130,6 @@ static const double fastmath_log_centre[FASTMATH_LOG_INTERVALS + 1] __attribute_
     0x1.5cdb1dc6c1765p-1, 0x1.5d5c91f5764f1p-1, 0x1.5ddde57149923p-1, 0x1.5e5f184abbe28p-1,
     0x1.5ee02a9241676p-1, 0x1.5f611c5841d9fp-1, 0x1.5fe1edad18919p-1, 0x1.60629ea1148fep-1,
     0x1.60e32f44788d9p-1, 0x1.61639fa77b069p-1, 0x1.61e3efda46467p-1, 0x1.62641fecf8743p-1,
-    0x1.62e42fefa39efp-1,
 };
 #define FASTMATH_EXP_BITS 6
 #define FASTMATH_EXP_STEPS (1 << FASTMATH_EXP_BITS)

@@ -1,7 +1,7 @@
 """Writes engine/src/fastmath_table.h, the tables of fast_log and fast_exp (fastmath.h):
 
-- ln c for the centres c = 1 + k/N, k = 0..N, N = 512, that fast_log rounds the mantissa of
-  its argument to (fast_log_single needs no table);
+- ln c for the centres c = 1 + k/N, k = 0..N-1, N = 512, that fast_log rounds the mantissa of
+  its argument to (c = 2 is the next binade's 1; fast_log_single needs no table);
 - 2^(j/64), j = 0..63, that fast_exp scales its polynomial by;
 - fast_drag_power's x^0.3435 at the centres 1 + k/32 of each binade 2^-200..2^20 (as (1/c)^-0.3435
   of the rounded 1/c it divides out), and its polynomial in x/c - 1.
@@ -38,11 +38,11 @@ def print_array(ctype: str, name: str, size: str, values: list[float], literal: 
 def log_table(bits: int) -> None:
     """The defines and the array of the log table."""
     n = 1 << bits
-    inv = [1.0 / (1.0 + k / n) for k in range(n + 1)]
+    inv = [1.0 / (1.0 + k / n) for k in range(n)]
     logs = [-math.log(v) for v in inv]
     print(f"#define FASTMATH_LOG_BITS {bits}")
     print("#define FASTMATH_LOG_INTERVALS (1 << FASTMATH_LOG_BITS)")
-    print_array("double", "fastmath_log_centre", "FASTMATH_LOG_INTERVALS + 1", logs, "")
+    print_array("double", "fastmath_log_centre", "FASTMATH_LOG_INTERVALS", logs, "")
 
 
 def exp_table(bits: int) -> None:
