@@ -161,8 +161,8 @@ HOT_INLINE double fast_exp(double y)
  * with |t| <= 1/64 (fast_log's division), x^0.3435 = (1/c)^-0.3435 (1 + t)^0.3435, the first
  * read from a table by x's rounded bits (exponent and top mantissa bits at once), the second a
  * polynomial of degree 6 in t by Estrin's scheme (near-minimax: truncation below 1e-16). One
- * table read and one division (bench/results/engine_notes.md, "The drag's power by 32 centres
- * a binade").                                                        error ~2e-15 relative */
+ * table read and one division (bench/results/engine_notes.md, "The advance on AVX2, third
+ * pass").                                                            error ~2e-15 relative */
 HOT_INLINE double fast_drag_power(double x)
 {
     x = blend(x < 0x1p20, x + 0x1p-200, 0x1.fffffffffffffp19);
