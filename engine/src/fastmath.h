@@ -4,11 +4,12 @@
  * Schiller-Naumann drag needs Re^0.687 and the log law ln(z/z0) (three times with lift) for
  * every grain at every stage: with libm's pow and log they were a third of a step, and libm
  * calls keep a loop scalar. Here
- *   ln x: x = m 2^e with m in [1, 2); m = c (1 + r) with c the nearest of the 513 centres
- *         1, 1 + 1/512, ..., 2, so |r| <= 1/1024 and ln(1 + r) is a degree-4 polynomial
- *         (truncation below 2e-16); ln x = e ln 2 + ln c + ln(1 + r). ln c is read from a
- *         table, 1/c divided out: on AVX2 a table read is four scalar loads behind four moves
- *         of the index out of the vector register, where a division is one instruction
+ *   ln x: x = m 2^e with m in [1, 2); x = c 2^e (1 + r) with c 2^e the nearest to x of the
+ *         centres 1, 1 + 1/512, ..., 2 of each binade (x's bits rounded: c = 2 is the next
+ *         binade's 1), so |r| <= 1/1024 and ln(1 + r) is a degree-4 polynomial (truncation
+ *         below 2e-16); ln x = e ln 2 + ln c + ln(1 + r). ln c is read from a table, 1/(c 2^e)
+ *         divided out of x: on AVX2 a table read is four scalar loads behind four moves of the
+ *         index out of the vector register, where a division is one instruction
  *         (bench/results/engine_notes.md, "The force loop on AVX2").
  *                                              error ~2e-15 absolute (+ 3e-17 |ln x|)
  *   e^y:  y = (64 n + j) ln 2 / 64 + r with |r| <= ln 2 / 128; e^r from its Taylor series to
@@ -17,8 +18,8 @@
  *   x^p = e^(p ln x).                                                error ~2e-15 relative
  * Vector and scalar code run the same operations (fused multiply-adds are spelled out, never
  * left to the compiler), so a grain's result does not depend on where it sits in an array.
- * Domains: fast_log for normal positive x (DBL_MIN..DBL_MAX; others give an unspecified value,
- * callers guard), fast_exp clamps y to [-708, 709], fast_power gives 0 for x < DBL_MIN. */
+ * Domains: fast_log for normal positive x below 2^1023 (where 1/(c 2^e) is normal; others give an
+ * unspecified value, callers guard), fast_exp clamps y to [-708, 709], fast_power gives 0 for x < DBL_MIN. */
 #ifndef SEDSIM_FASTMATH_H
 #define SEDSIM_FASTMATH_H
 
@@ -95,23 +96,22 @@ HOT_INLINE float blend_single(int when, float a, float b)
 
 HOT_INLINE double fast_log(double x)
 {
-    uint64_t bits = fastmath_double_to_bits(x);
+    /* the centre nearest to x, c 2^e with c = 1 + k/N (k = N is 2^(e+1), the carry into the
+     * exponent), from x's bits rounded to FASTMATH_LOG_BITS bits of mantissa; x (1/(c 2^e))
+     * is m (1/c) with the table's correctly rounded 1/c */
+    const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_LOG_BITS));
+    const double centre =
+        fastmath_bits_to_double(rounded & ~((1ull << (52 - FASTMATH_LOG_BITS)) - 1));
     /* the exponent as a double with no integer conversion (AVX2 has none for 64-bit integers):
      * its bits put under the mantissa of 2^52 */
-    double e = fastmath_bits_to_double((bits >> 52) | 0x4330000000000000ull) - (0x1p52 + 1023.0);
-    uint64_t mantissa = bits & 0xfffffffffffffull;
-    /* the centre nearest to m: the mantissa rounded to FASTMATH_LOG_BITS bits (k = N is c = 2,
-     * the carry into the exponent); 1/c divided is the table's correctly rounded 1/c */
-    const uint64_t rounded = mantissa + (1ull << (51 - FASTMATH_LOG_BITS));
-    uint64_t k = rounded >> (52 - FASTMATH_LOG_BITS);
-    const double c = fastmath_bits_to_double(
-        (rounded & ~((1ull << (52 - FASTMATH_LOG_BITS)) - 1)) + 0x3ff0000000000000ull);
-    double m = fastmath_bits_to_double(mantissa | 0x3ff0000000000000ull);
-    double r = MUL_ADD(m, 1.0 / c, -1.0), r2 = r * r;
+    const double e =
+        fastmath_bits_to_double((rounded >> 52) | 0x4330000000000000ull) - (0x1p52 + 1023.0);
+    const uint64_t k = (rounded >> (52 - FASTMATH_LOG_BITS)) & (FASTMATH_LOG_INTERVALS - 1);
+    const double r = MUL_ADD(x, 1.0 / centre, -1.0), r2 = r * r;
     /* ln(1 + r) = r + r^2 (-1/2 + r/3 - r^2/4), by Estrin's scheme (a short chain of dependent
      * operations, so that one grain alone does not wait on a long Horner chain) */
-    double q = MUL_ADD(r2, -1.0 / 4.0, MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0));
-    double log1p_r = MUL_ADD(r2, q, r);
+    const double q = MUL_ADD(r2, -1.0 / 4.0, MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0));
+    const double log1p_r = MUL_ADD(r2, q, r);
     return MUL_ADD(e, FASTMATH_LN2, fastmath_log_centre[k] + log1p_r);
 }
 
@@ -154,30 +154,30 @@ HOT_INLINE double fast_exp(double y)
     return p * fastmath_bits_to_double(step + ((i_bits >> FASTMATH_EXP_BITS) << 52));
 }
 
-/* x^0.3435 = Re^0.687 of x = Re^2 (the Schiller-Naumann drag), for 0 <= x < 2^20 (x below
- * 2^-200 is taken there, where 1 + 0.15 Re^0.687 is 1 to the last bit): x = m 2^e with m in
- * [1, 2), x^0.3435 = 2^(0.3435 e) m^0.3435, the first read from a table by e, the second a
- * polynomial of degree 16 in m - 3/2 by Estrin's scheme (near-minimax: truncation about 1e-15).
- * One table read and no division, where e^(0.3435 ln x) takes two and one
- * (bench/results/engine_notes.md, "The advance on AVX2").             error ~4e-15 relative */
+/* x^0.3435 = Re^0.687 of x = Re^2 (the Schiller-Naumann drag), for 0 <= x < 2^20, taken at
+ * x + 2^-200 (one addition where a clamp is a compare and a blend: it leaves x above 2^-147 as
+ * it is, and moves 1 + 0.15 Re^0.687 by less than 1e-21 below): c, the nearest to x of
+ * the centres with 5 bits of mantissa (32 to a binade), is x's bits rounded; 1 + t = x (1/c)
+ * with |t| <= 1/64 (fast_log's division), x^0.3435 = (1/c)^-0.3435 (1 + t)^0.3435, the first
+ * read from a table by x's rounded bits (exponent and top mantissa bits at once), the second a
+ * polynomial of degree 6 in t by Estrin's scheme (near-minimax: truncation below 1e-16). One
+ * table read and one division (bench/results/engine_notes.md, "The advance on AVX2, third
+ * pass").                                                            error ~2e-15 relative */
 HOT_INLINE double fast_drag_power(double x)
 {
-    x = blend(x >= 0x1p-200, blend(x < 0x1p20, x, 0x1.fffffffffffffp19), 0x1p-200);
-    const uint64_t bits = fastmath_double_to_bits(x);
-    const double u =
-        fastmath_bits_to_double((bits & 0xfffffffffffffull) | 0x3ff0000000000000ull) - 1.5;
-    const uint64_t k = (bits >> 52) - (uint64_t)(1023 + FASTMATH_DRAG_LOWEST);
-    const double *c = fastmath_drag_poly;
-    const double u2 = u * u, u4 = u2 * u2, u8 = u4 * u4, u16 = u8 * u8;
-    const double a0 = MUL_ADD(c[1], u, c[0]), a1 = MUL_ADD(c[3], u, c[2]);
-    const double a2 = MUL_ADD(c[5], u, c[4]), a3 = MUL_ADD(c[7], u, c[6]);
-    const double a4 = MUL_ADD(c[9], u, c[8]), a5 = MUL_ADD(c[11], u, c[10]);
-    const double a6 = MUL_ADD(c[13], u, c[12]), a7 = MUL_ADD(c[15], u, c[14]);
-    const double b0 = MUL_ADD(a1, u2, a0), b1 = MUL_ADD(a3, u2, a2);
-    const double b2 = MUL_ADD(a5, u2, a4), b3 = MUL_ADD(a7, u2, a6);
-    const double d0 = MUL_ADD(b1, u4, b0), d1 = MUL_ADD(b3, u4, b2);
-    const double p = MUL_ADD(c[16], u16, MUL_ADD(d1, u8, d0));
-    return fastmath_drag_scale[k] * p;
+    x = blend(x < 0x1p20, x + 0x1p-200, 0x1.fffffffffffffp19);
+    const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_DRAG_BITS));
+    const uint64_t k = (rounded >> (52 - FASTMATH_DRAG_BITS)) -
+                       ((uint64_t)(1023 + FASTMATH_DRAG_LOWEST) << FASTMATH_DRAG_BITS);
+    const double c =
+        fastmath_bits_to_double(rounded & ~((1ull << (52 - FASTMATH_DRAG_BITS)) - 1));
+    const double t = MUL_ADD(x, 1.0 / c, -1.0);
+    const double *p = fastmath_drag_poly;
+    const double t2 = t * t, t4 = t2 * t2;
+    const double a0 = MUL_ADD(p[1], t, p[0]), a1 = MUL_ADD(p[3], t, p[2]);
+    const double a2 = MUL_ADD(p[5], t, p[4]);
+    const double q = MUL_ADD(MUL_ADD(p[6], t2, a2), t4, MUL_ADD(a1, t2, a0));
+    return fastmath_drag_scale[k] * q;
 }
 
 /* The same in single precision (forces.precision=single), with the terms a single needs:
