@@ -12,7 +12,6 @@
 
 enum {
     RUN_COPY = 4,      /* candidates of a run copied without a loop (most runs hold fewer) */
-    GAP_BATCH = 2048,  /* neighbour-list entries checked per vector pass */
     LIST_BATCH = 256,  /* grains whose candidates are taken together when the list is built */
     DUE_BUCKETS = 256  /* see neighbours.h */
 };
@@ -387,19 +386,29 @@ static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo,
     return kept;
 }
 
+/* The bucket of a value of the bound on the moves: an entry's check_at, or `moved` itself. One
+ * product for both, and rounding keeps order, so an entry due (check_at <= moved) is never in
+ * a bucket above moved's; every entry of a bucket below moved's is due. */
+static inline size_t bucket_of(const NeighbourList *nl, double at)
+{
+    const double b = at * nl->buckets_per_length;
+    return b > 0.0 ? b < (double)(DUE_BUCKETS - 1) ? (size_t)b : DUE_BUCKETS - 1 : 0;
+}
+
+static __attribute__((noinline)) void bucket_grow(struct DueBucket *k)
+{
+    k->capacity = 2 * k->capacity + 64;
+    k->entry = realloc(k->entry, k->capacity * sizeof *k->entry);
+    if (!k->entry) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+}
+
 /* Files an entry under the bucket of its check_at (see neighbours.h), or under none if it is
  * due only beyond the regroup bound. */
-static void bucket_add(NeighbourList *nl, ListEntry e)
+static inline __attribute__((always_inline)) void bucket_add(NeighbourList *nl, ListEntry e)
 {
     if (!(e.check_at <= regroup_bound(nl))) return;
-    size_t b = e.check_at > 0.0 ? (size_t)(e.check_at / nl->bucket_width) : 0;
-    if (b >= DUE_BUCKETS) b = DUE_BUCKETS - 1;
-    struct DueBucket *k = &nl->bucket[b];
-    if (k->count == k->capacity) {
-        k->capacity = 2 * k->capacity + 64;
-        k->entry = realloc(k->entry, k->capacity * sizeof *k->entry);
-        if (!k->entry) die(EXIT_INTERNAL, "out of memory for the neighbour list");
-    }
+    struct DueBucket *k = &nl->bucket[bucket_of(nl, e.check_at)];
+    if (k->count == k->capacity) bucket_grow(k);
     k->entry[k->count++] = e;
 }
 
@@ -479,13 +488,9 @@ void neighbours_init(NeighbourList *nl, const double length[3], double skin,
     nl->skin = skin > 0 ? skin : 0.4 * largest_diameter;
     nl->reach = largest_diameter + nl->skin; /* the cell size */
     nl->cells_hold = SIZE_MAX;
-    nl->gap = malloc(GAP_BATCH * sizeof *nl->gap);
-    nl->due_owner = malloc(GAP_BATCH * sizeof *nl->due_owner);
-    nl->due_partner = malloc(GAP_BATCH * sizeof *nl->due_partner);
     nl->bucket = calloc(DUE_BUCKETS, sizeof *nl->bucket);
-    nl->bucket_width = regroup_bound(nl) / DUE_BUCKETS;
-    if (!nl->gap || !nl->due_owner || !nl->due_partner || !nl->bucket)
-        die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    nl->buckets_per_length = DUE_BUCKETS / regroup_bound(nl);
+    if (!nl->bucket) die(EXIT_INTERNAL, "out of memory for the neighbour list");
 }
 
 void neighbours_free(NeighbourList *nl)
@@ -496,7 +501,6 @@ void neighbours_free(NeighbourList *nl)
     free(nl->gap);
     free(nl->due_owner);
     free(nl->due_partner);
-    free(nl->due);
     free(nl->halo_start);
     free(nl->halo_sorted);
     free(nl->halo_cell);
@@ -522,58 +526,66 @@ size_t neighbours_touching(NeighbourList *nl, const Grains *g)
 }
 #endif
 
-/* Files a touching pair for neighbours_touching's caller. */
-static void touch_add(NeighbourList *nl, uint32_t i, uint32_t j)
+/* Makes room for n due entries, and as many touching pairs. */
+static void due_reserve(NeighbourList *nl, size_t n)
 {
-    if (nl->touching == nl->touching_capacity) {
-        nl->touching_capacity = 2 * nl->touching_capacity + 256;
+    if (n > nl->due_capacity) {
+        nl->due_capacity = 2 * n + 1024;
+        nl->due_owner = realloc(nl->due_owner, nl->due_capacity * sizeof *nl->due_owner);
+        nl->due_partner = realloc(nl->due_partner, nl->due_capacity * sizeof *nl->due_partner);
+        nl->gap = realloc(nl->gap, nl->due_capacity * sizeof *nl->gap);
+        if (!nl->due_owner || !nl->due_partner || !nl->gap) die(EXIT_INTERNAL, "out of memory for collisions");
+    }
+    if (n > nl->touching_capacity) {
+        nl->touching_capacity = 2 * n + 256;
         nl->touch_owner = realloc(nl->touch_owner, nl->touching_capacity * sizeof *nl->touch_owner);
         nl->touch_partner = realloc(nl->touch_partner, nl->touching_capacity * sizeof *nl->touch_partner);
         if (!nl->touch_owner || !nl->touch_partner) die(EXIT_INTERNAL, "out of memory for collisions");
     }
-    nl->touch_owner[nl->touching] = i, nl->touch_partner[nl->touching] = j;
-    nl->touching++;
 }
 
-/* The entries due are taken out of the buckets up to `moved`'s, their gaps found with the
- * vector pass GAP_BATCH at a time, and each given its next check and filed again. The due
- * entries, and so the result, are those a pass over the whole list would find: an entry's
- * bucket is never above `moved`'s when it is due. */
+/* The entries due are taken out of the buckets up to `moved`'s (those below it whole, its own
+ * sifted), their gaps found with one vector pass, and each given its next check and filed
+ * again; the touching ones are listed, with no branch (the test is hard to predict). The due
+ * entries, and so the result, are those a pass over the whole list would find (see
+ * bucket_of). */
 size_t KERNEL_FN(neighbours_touching)(NeighbourList *nl, const Grains *g)
 {
     const double moved = nl->moved;
-    size_t last = moved > 0.0 ? (size_t)(moved / nl->bucket_width) : 0, due = 0;
-    if (last >= DUE_BUCKETS) last = DUE_BUCKETS - 1;
-    for (size_t b = 0; b <= last; b++) {
-        struct DueBucket *k = &nl->bucket[b];
-        if (due + k->count > nl->due_capacity) {
-            nl->due_capacity = 2 * (due + k->count) + 1024;
-            nl->due = realloc(nl->due, nl->due_capacity * sizeof *nl->due);
-            if (!nl->due) die(EXIT_INTERNAL, "out of memory for collisions");
-        }
-        size_t kept = 0;
-        for (size_t q = 0; q < k->count; q++) {
-            const ListEntry e = k->entry[q];
-            if (e.check_at > moved) k->entry[kept++] = e;
-            else nl->due[due++] = e;
-        }
-        k->count = kept;
-    }
-    nl->touching = 0;
-    const size_t mask = g->constants_mask;
+    const size_t last = bucket_of(nl, moved);
+    size_t most = 0, due = 0;
+    for (size_t b = 0; b <= last; b++) most += nl->bucket[b].count;
+    due_reserve(nl, most);
     uint32_t *restrict owner = nl->due_owner, *restrict partner = nl->due_partner;
-    for (size_t d0 = 0; d0 < due; d0 += GAP_BATCH) {
-        const size_t n = due - d0 > GAP_BATCH ? GAP_BATCH : due - d0;
-        for (size_t k = 0; k < n; k++) owner[k] = nl->due[d0 + k].owner, partner[k] = nl->due[d0 + k].partner;
-        list_gaps(nl, g, owner, partner, n, nl->gap, false);
-        for (size_t k = 0; k < n; k++) {
-            const size_t i = owner[k], j = partner[k];
-            const double reach = g->radius[i & mask] + g->radius[j & mask];
-            bucket_add(nl, (ListEntry){next_check(nl, nl->gap[k], reach), (uint32_t)i, (uint32_t)j});
-            if (nl->gap[k] < 0.0) touch_add(nl, (uint32_t)i, (uint32_t)j);
-        }
+    for (size_t b = 0; b < last; b++) {
+        struct DueBucket *k = &nl->bucket[b];
+        for (size_t q = 0; q < k->count; q++)
+            owner[due + q] = k->entry[q].owner, partner[due + q] = k->entry[q].partner;
+        due += k->count;
+        k->count = 0;
     }
-    return nl->touching;
+    struct DueBucket *k = &nl->bucket[last];
+    size_t kept = 0;
+    for (size_t q = 0; q < k->count; q++) {
+        const ListEntry e = k->entry[q];
+        if (e.check_at > moved) k->entry[kept++] = e;
+        else owner[due] = e.owner, partner[due] = e.partner, due++;
+    }
+    k->count = kept;
+    const double *restrict gap = nl->gap;
+    list_gaps(nl, g, owner, partner, due, nl->gap, false);
+    const size_t mask = g->constants_mask;
+    uint32_t *restrict touch_owner = nl->touch_owner, *restrict touch_partner = nl->touch_partner;
+    size_t touching = 0;
+    for (size_t q = 0; q < due; q++) {
+        const uint32_t i = owner[q], j = partner[q];
+        const double reach = g->radius[i & mask] + g->radius[j & mask];
+        bucket_add(nl, (ListEntry){next_check(nl, gap[q], reach), i, j});
+        touch_owner[touching] = i, touch_partner[touching] = j;
+        touching += gap[q] < 0.0;
+    }
+    nl->touching = touching;
+    return touching;
 }
 
 #ifndef KERNEL_VARIANT

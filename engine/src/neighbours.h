@@ -49,12 +49,13 @@ typedef struct NeighbourList {
     bool list_valid;
     size_t list_lo, list_hi;
     struct DueBucket *bucket;
-    double bucket_width;               /* m */
-    struct ListEntry *due;             /* scratch: this step's due entries */
+    double buckets_per_length;         /* 1/m: DUE_BUCKETS over the regroup bound */
+    /* scratch: this step's due entries, their grains, and their gaps (squared distance minus
+     * squared contact distance) */
     size_t due_capacity;
-    uint32_t *due_owner, *due_partner; /* scratch: their grains, GAP_BATCH at a time */
+    uint32_t *due_owner, *due_partner;
+    double *gap;
     double moved;              /* m: bound on how far any grain moved since the regroup */
-    double *gap;               /* scratch: squared distance minus squared contact distance */
     /* scratch for the list build: a batch's candidate pairs (candidate_owner[q], candidate[q]),
      * and their squared distances (m^2) */
     size_t candidates_capacity;
