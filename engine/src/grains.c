@@ -65,6 +65,8 @@ void grains_forget_contacts(Grains *g, size_t from, size_t to)
 void grains_reserve(Grains *g, size_t capacity)
 {
     if (capacity <= g->capacity) return;
+    free(g->field_spare); /* made again at the next reorder, at the new size */
+    g->field_spare = NULL;
     if (g->memory) {
         free(g->memory_spare); /* made again at the next reorder, at the new size */
         g->memory_spare = NULL;
@@ -111,33 +113,35 @@ void grains_free(Grains *g)
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) free(*fields[k].ptr);
     free(g->memory);
     free(g->memory_spare);
+    free(g->field_spare);
     memset(g, 0, sizeof *g);
 }
 
 void grains_reorder(Grains *g, const size_t *order, size_t n)
 {
     size_t n_own = g->n_own;
-    char *scratch = malloc(n_own * sizeof(double));
-    if (!scratch) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
+    if (!g->field_spare) g->field_spare = malloc(g->capacity * sizeof(uint64_t));
+    if (!g->field_spare) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
     Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
         /* alike grains read their constants from slot 0 and every slot holds the same */
         if (fields[k].constant && g->constants_mask == 0) continue;
         size_t to = 0;
-        if (fields[k].size == sizeof(uint64_t)) {
+        if (fields[k].size == sizeof(uint64_t)) { /* into the spare, which takes its place */
             const uint64_t *from = *fields[k].ptr;
-            uint64_t *into = (uint64_t *)(void *)scratch;
+            uint64_t *into = g->field_spare;
             for (size_t q = 0; q < n; q++)
                 if (order[q] < n_own) into[to++] = from[order[q]];
-        } else {
+            g->field_spare = *fields[k].ptr;
+            *fields[k].ptr = into;
+        } else { /* a 4-byte field: through the spare, and copied back */
             const uint32_t *from = *fields[k].ptr;
-            uint32_t *into = (uint32_t *)(void *)scratch;
+            uint32_t *into = g->field_spare;
             for (size_t q = 0; q < n; q++)
                 if (order[q] < n_own) into[to++] = from[order[q]];
+            memcpy(*fields[k].ptr, into, n_own * fields[k].size);
         }
-        memcpy(*fields[k].ptr, scratch, n_own * fields[k].size);
     }
-    free(scratch);
     if (g->memory) { /* into the spare, which then takes the place of the memory */
         if (!g->memory_spare) {
             g->memory_spare = memory_alloc(g->capacity);

@@ -86,6 +86,9 @@ typedef struct Grains {
     ContactMemory *memory_spare; /* grains_reorder's target, kept (every entry empty): the
                                     memory is the largest array, and a fresh one would be paged
                                     in at every regroup */
+    void *field_spare; /* grains_reorder's target for an 8-byte field (capacity of them), kept:
+                          each field reordered into it takes its place, the field's old array
+                          becoming the spare, so that no field is copied back */
 #define GRAIN_ARRAY(type, name, flags) type *name;
     GRAIN_FIELDS(GRAIN_ARRAY)
 #undef GRAIN_ARRAY
