@@ -187,14 +187,32 @@ static void list_gaps(const NeighbourList *nl, const Grains *g, const uint32_t *
     else gaps(n, owner, partner, X, Y, Z, R, out, lx, ly, px, false, false);
 }
 
-/* Entry p's next check_at from the gap (squared distance minus squared contact distance) of its
- * pair now: half the distance beyond contact on top of the moves so far, less a margin for
- * rounding; a touching pair is due again at the next step. */
-static inline double next_check(const NeighbourList *nl, double gap, double reach)
+/* The next check_at of the pairs p of [0, n) (grain owner[p] with grain partner[p]), in place
+ * of their gaps (squared distance minus squared contact distance) now: half the distance beyond
+ * contact on top of the moves so far (`moved`), less a margin for rounding; a touching pair is
+ * due again at the next step. One pass of vector code for alike grains (one contact distance),
+ * the square roots taken four at a time. */
+static inline __attribute__((always_inline)) void
+checks(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
+       const double *restrict R, size_t mask, double *restrict gap, double moved, double margin,
+       const bool alike)
 {
-    const double d2 = gap + reach * reach; /* compared, not fmax: GCC calls libm for that */
-    const double apart = sqrt(d2 > 0.0 ? d2 : 0.0) - reach;
-    return nl->moved + 0.5 * apart - 1e-6 * nl->skin;
+    const double reach_alike = 2.0 * R[0];
+    for (size_t p = 0; p < n; p++) {
+        const double reach = alike ? reach_alike : R[owner[p] & mask] + R[partner[p] & mask];
+        const double d2 = gap[p] + reach * reach; /* compared, not fmax: GCC calls libm for that */
+        const double apart = sqrt(d2 > 0.0 ? d2 : 0.0) - reach;
+        gap[p] = moved + 0.5 * apart - margin;
+    }
+}
+
+static void next_checks(const NeighbourList *nl, const Grains *g, const uint32_t *owner,
+                        const uint32_t *partner, size_t n, double *gap)
+{
+    const size_t mask = g->constants_mask;
+    const double margin = 1e-6 * nl->skin;
+    if (mask == 0) checks(n, owner, partner, g->radius, mask, gap, nl->moved, margin, true);
+    else checks(n, owner, partner, g->radius, mask, gap, nl->moved, margin, false);
 }
 
 /* Makes room for `more` candidates after the first `used` (see neighbours_build). */
@@ -402,14 +420,18 @@ static __attribute__((noinline)) void bucket_grow(struct DueBucket *k)
     if (!k->entry) die(EXIT_INTERNAL, "out of memory for the neighbour list");
 }
 
-/* Files an entry under the bucket of its check_at (see neighbours.h), or under none if it is
- * due only beyond the regroup bound. */
-static inline __attribute__((always_inline)) void bucket_add(NeighbourList *nl, ListEntry e)
+/* Files the entries of pairs p < n (owner[p], partner[p], check_at[p]) each under the bucket of
+ * its check_at (see neighbours.h), or under none if it is due only beyond the regroup bound. */
+static void file_entries(NeighbourList *nl, const uint32_t *owner, const uint32_t *partner,
+                         const double *check_at, size_t n)
 {
-    if (!(e.check_at <= regroup_bound(nl))) return;
-    struct DueBucket *k = &nl->bucket[bucket_of(nl, e.check_at)];
-    if (k->count == k->capacity) bucket_grow(k);
-    k->entry[k->count++] = e;
+    const double bound = regroup_bound(nl);
+    for (size_t p = 0; p < n; p++) {
+        if (!(check_at[p] <= bound)) continue;
+        struct DueBucket *k = &nl->bucket[bucket_of(nl, check_at[p])];
+        if (k->count == k->capacity) bucket_grow(k);
+        k->entry[k->count++] = (ListEntry){check_at[p], owner[p], partner[p]};
+    }
 }
 
 /* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
@@ -464,12 +486,8 @@ void KERNEL_FN(neighbours_build)(NeighbourList *nl, const Grains *g, size_t lo, 
         list_gaps(nl, g, nl->candidate_owner, nl->candidate, q, nl->candidate_distance2, true);
         const size_t kept = keep_near(nl, g, q, lo, hi);
         /* the entries' next checks, from their gaps, and their buckets */
-        const size_t mask = g->constants_mask;
-        for (size_t k = 0; k < kept; k++) {
-            const uint32_t i = nl->candidate_owner[k], j = nl->candidate[k];
-            const double reach = g->radius[i & mask] + g->radius[j & mask];
-            bucket_add(nl, (ListEntry){next_check(nl, nl->candidate_distance2[k], reach), i, j});
-        }
+        next_checks(nl, g, nl->candidate_owner, nl->candidate, kept, nl->candidate_distance2);
+        file_entries(nl, nl->candidate_owner, nl->candidate, nl->candidate_distance2, kept);
     }
     nl->list_lo = lo, nl->list_hi = hi;
     nl->list_valid = true;
@@ -572,18 +590,16 @@ size_t KERNEL_FN(neighbours_touching)(NeighbourList *nl, const Grains *g)
         else owner[due] = e.owner, partner[due] = e.partner, due++;
     }
     k->count = kept;
-    const double *restrict gap = nl->gap;
-    list_gaps(nl, g, owner, partner, due, nl->gap, false);
-    const size_t mask = g->constants_mask;
+    double *restrict gap = nl->gap;
+    list_gaps(nl, g, owner, partner, due, gap, false);
     uint32_t *restrict touch_owner = nl->touch_owner, *restrict touch_partner = nl->touch_partner;
     size_t touching = 0;
     for (size_t q = 0; q < due; q++) {
-        const uint32_t i = owner[q], j = partner[q];
-        const double reach = g->radius[i & mask] + g->radius[j & mask];
-        bucket_add(nl, (ListEntry){next_check(nl, gap[q], reach), i, j});
-        touch_owner[touching] = i, touch_partner[touching] = j;
+        touch_owner[touching] = owner[q], touch_partner[touching] = partner[q];
         touching += gap[q] < 0.0;
     }
+    next_checks(nl, g, owner, partner, due, gap);
+    file_entries(nl, owner, partner, gap, due);
     nl->touching = touching;
     return touching;
 }
