@@ -114,6 +114,11 @@ static double *buffer_grow(Buffer *b, size_t n)
  * many copies came from each side. */
 static size_t *halo_left, *halo_right, n_halo_left, n_halo_right, halo_capacity;
 static size_t halo_from_left, halo_from_right;
+/* The halo slots a refresh writes, in the order the neighbours send them (from the left, then
+ * from the right): every copy after decomp_exchange_halo, those the neighbour list names after
+ * decomp_trim_halo; and whether the halo is as the exchange left it (untrimmed). */
+static size_t *refresh_slot, n_refresh_left, n_refresh_right, refresh_capacity;
+static bool halo_whole;
 static bool refresh_in_flight;
 static size_t *share_counts; /* replicated mode: grains per rank */
 
@@ -121,6 +126,7 @@ void decomp_free(void)
 {
     free(halo_left);
     free(halo_right);
+    free(refresh_slot);
     free(share_counts);
     Buffer *all[] = {&to_left, &to_right, &received, &state_send, &state_recv};
     for (size_t k = 0; k < sizeof all / sizeof all[0]; k++) free(all[k]->data), *all[k] = (Buffer){0};
@@ -302,6 +308,53 @@ void decomp_exchange_halo(Grains *g, const Slab *slab)
     size_t copies = halo_from_left + halo_from_right;
     grains_reserve(g, g->n_own + copies);
     for (size_t k = 0; k < copies; k++) unpack(g, g->n++, GF_HALO, received.data + per * k);
+    if (copies > refresh_capacity) {
+        free(refresh_slot);
+        refresh_capacity = 2 * copies;
+        refresh_slot = malloc(refresh_capacity * sizeof *refresh_slot);
+        if (!refresh_slot) die(EXIT_INTERNAL, "out of memory for the halo lists");
+    }
+    for (size_t k = 0; k < copies; k++) refresh_slot[k] = g->n_own + k;
+    n_refresh_left = halo_from_left, n_refresh_right = halo_from_right;
+    halo_whole = true;
+}
+
+/* Keeps the refresh's places p of [from, to) whose halo slot is listed, compacted to the front
+ * from `kept` on, each p - from sent to the neighbour in b. Returns the new kept. */
+static size_t keep_listed(const Grains *g, const unsigned char *listed, size_t from, size_t to,
+                          size_t kept, Buffer *b)
+{
+    for (size_t p = from; p < to; p++) {
+        if (!listed[refresh_slot[p] - g->n_own]) continue;
+        *buffer_grow(b, 1) = (double)(p - from);
+        refresh_slot[kept++] = refresh_slot[p];
+    }
+    return kept;
+}
+
+/* The places of `list` that the neighbour asked for (ascending), in received.data[0..n), kept
+ * at the front of it. */
+static void keep_asked(size_t *list, const double *asked, size_t n)
+{
+    for (size_t k = 0; k < n; k++) list[k] = list[(size_t)asked[k]];
+}
+
+void decomp_trim_halo(const Grains *g, const unsigned char *listed)
+{
+    if (comm_size() == 1) return;
+    if (!halo_whole) die(EXIT_INTERNAL, "the halo was trimmed before it was exchanged again");
+    halo_whole = false;
+    const size_t left = keep_listed(g, listed, 0, n_refresh_left, 0, &to_left);
+    const size_t all = keep_listed(g, listed, n_refresh_left, n_refresh_left + n_refresh_right,
+                                   left, &to_right);
+    n_refresh_left = left, n_refresh_right = all - left;
+    /* what the neighbours ask for: places in the copies sent to them */
+    size_t asked_left, asked_right;
+    shift_start(1, false, &asked_left, &asked_right);
+    shift_wait();
+    keep_asked(halo_left, received.data, asked_left);
+    keep_asked(halo_right, received.data + asked_left, asked_right);
+    n_halo_left = asked_left, n_halo_right = asked_right;
 }
 
 void decomp_refresh_halo_start(const Grains *g, const Slab *slab)
@@ -319,7 +372,7 @@ void decomp_refresh_halo_start(const Grains *g, const Slab *slab)
             p[at_x] = g->x[list[k]] + shift;
         }
     }
-    size_t from_left = halo_from_left, from_right = halo_from_right;
+    size_t from_left = n_refresh_left, from_right = n_refresh_right;
     shift_start(per, true, &from_left, &from_right);
     refresh_in_flight = true;
 }
@@ -332,9 +385,10 @@ void decomp_refresh_halo_finish(Grains *g, bool keep)
     if (!keep) return;
     const size_t per = record_length(GF_REFRESH, g->spinning);
     size_t copies = received.count / per;
-    if (g->n_own + copies != g->n)
-        die(EXIT_INTERNAL, "halo of %zu grains refreshed with %zu", g->n - g->n_own, copies);
-    for (size_t k = 0; k < copies; k++) unpack(g, g->n_own + k, GF_REFRESH, received.data + per * k);
+    if (copies != n_refresh_left + n_refresh_right)
+        die(EXIT_INTERNAL, "halo of %zu grains refreshed with %zu", n_refresh_left + n_refresh_right,
+            copies);
+    for (size_t k = 0; k < copies; k++) unpack(g, refresh_slot[k], GF_REFRESH, received.data + per * k);
 }
 
 void decomp_gather_grains(const Grains *g, Grains *all)

@@ -44,6 +44,11 @@ void decomp_exchange_halo(Grains *g, const Slab *slab);
  * grains are about to migrate). Other messages may pass in between (the step's checks). */
 void decomp_refresh_halo_start(const Grains *g, const Slab *slab);
 void decomp_refresh_halo_finish(Grains *g, bool keep);
+/* After the neighbour list's build that follows decomp_exchange_halo (every rank at once): the
+ * refreshes until the next exchange carry only the halo copies the list names (listed[k] for
+ * halo slot n_own + k), the others keeping the exchange's state: a copy the list does not name
+ * cannot touch an own grain before the next exchange. */
+void decomp_trim_halo(const Grains *g, const unsigned char *listed);
 /* Gathers every rank's own grains to rank 0 into `all` (indexed by id; rank 0 only) and checks
  * that each id arrives exactly once. */
 void decomp_gather_grains(const Grains *g, Grains *all);

@@ -605,6 +605,17 @@ size_t KERNEL_FN(neighbours_touching)(NeighbourList *nl, const Grains *g)
 }
 
 #ifndef KERNEL_VARIANT
+void neighbours_mark_partners(const NeighbourList *nl, size_t first, size_t n,
+                              unsigned char *listed)
+{
+    if (n > first) memset(listed, 0, n - first);
+    for (size_t b = 0; b < DUE_BUCKETS; b++)
+        for (size_t q = 0; q < nl->bucket[b].count; q++) {
+            const size_t j = nl->bucket[b].entry[q].partner;
+            if (j >= first && j < n) listed[j - first] = 1;
+        }
+}
+
 bool neighbours_moved(NeighbourList *nl, double farthest_move)
 {
     nl->moved += farthest_move;

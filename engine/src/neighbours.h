@@ -81,6 +81,10 @@ void neighbours_prepare(NeighbourList *nl, const Grains *g, size_t lo, size_t hi
  * touching ones left in touch_owner[k], touch_partner[k], k < touching. Returns how many. */
 size_t neighbours_touching(NeighbourList *nl, const Grains *g);
 
+/* listed[k] for each grain first + k of first..n-1: whether the list names it as a partner. */
+void neighbours_mark_partners(const NeighbourList *nl, size_t first, size_t n,
+                              unsigned char *listed);
+
 /* Adds a step's farthest move (m) of any grain to the bound on how far every grain moved since
  * the regroup. The move may be taken less a drift that is the same for every grain in that
  * step (AdvanceResult.max_step): two grains then come closer by at most twice the bound, as

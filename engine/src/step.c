@@ -150,6 +150,22 @@ static void exchange(Run *r, bool regroup_due)
     }
 }
 
+/* Domain mode on several ranks, after the list's build (every rank builds in the step after a
+ * regroup): the neighbours' refreshes carry only the halo copies the list names. */
+static void trim_halo(Run *r)
+{
+    Grains *g = &r->grains;
+    const Collider *c = &r->collider;
+    if (!r->domain || comm_size() == 1 || c->search != SEARCH_CELLS) return;
+    double t0 = wall_now();
+    unsigned char *listed = malloc(g->n > g->n_own ? g->n - g->n_own : 1);
+    if (!listed) die(EXIT_INTERNAL, "out of memory for the halo lists");
+    neighbours_mark_partners(&c->list, g->n_own, g->n, listed);
+    decomp_trim_halo(g, listed);
+    free(listed);
+    timer_add(T_TRANSFER, t0);
+}
+
 /* The grains this rank advances, lo..hi-1: its own (domain), or its share (replicated). */
 static void advanced_range(const Run *r, size_t *lo, size_t *hi)
 {
@@ -167,7 +183,13 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
     Collider *c = &r->collider;
     if (c->model != COLLIDE_NONE) {
         double t0 = wall_now();
+        const long builds = c->list.rebuilds;
         collider_begin_step(c, g, lo, hi, x_lo, x_hi);
+        if (c->list.rebuilds != builds) { /* timed as transfer */
+            timer_add(T_COLLIDE, t0);
+            trim_halo(r);
+            t0 = wall_now();
+        }
         collide_step(c, g);
         collider_apply_kicks(c, g, lo, hi);
         timer_add(T_COLLIDE, t0);
@@ -195,8 +217,10 @@ int run_steps(Run *r)
         regroup(r);
         size_t lo, hi;
         advanced_range(r, &lo, &hi);
+        const long builds = r->collider.list.rebuilds;
         collider_prepare(&r->collider, g, lo, hi, x_lo, x_hi);
         timer_add(T_SETUP, t0);
+        if (r->collider.list.rebuilds != builds) trim_halo(r);
     }
     for (long step = 1; step <= r->steps; step++) {
         size_t lo, hi;
