@@ -385,23 +385,33 @@ static __attribute__((noinline)) bool halo_near(const NeighbourList *nl, const l
  * of its grain, and in that grain's half of the list (partner after it, or not advanced here),
  * is kept, moved to the front of the candidate arrays with its gap (squared distance less
  * squared contact distance). No branches: every candidate is written, and the count moves on
- * for those kept (the tests are hard to predict). Returns how many are kept. */
-static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo, size_t hi)
+ * for those kept (the tests are hard to predict). Compiled for alike grains (one contact
+ * distance, read once) and for any. Returns how many are kept. */
+static inline __attribute__((always_inline)) size_t
+kept_near(size_t n, uint32_t *restrict owner, uint32_t *restrict partner, double *restrict d2,
+          const double *restrict R, size_t mask, double skin, size_t lo, size_t hi, const bool alike)
 {
-    const size_t mask = g->constants_mask;
-    uint32_t *restrict owner = nl->candidate_owner, *restrict partner = nl->candidate;
-    double *restrict d2 = nl->candidate_distance2;
-    const double *restrict R = g->radius;
+    const double reach_alike = R[0] + R[0], range_alike = (R[0] + skin) + R[0];
     size_t kept = 0;
     for (size_t q = 0; q < n; q++) {
         const size_t i = owner[q], j = partner[q];
-        const double reach = R[i & mask] + R[j & mask], range = (R[i & mask] + nl->skin) + R[j & mask];
+        const double reach = alike ? reach_alike : R[i & mask] + R[j & mask];
+        const double range = alike ? range_alike : (R[i & mask] + skin) + R[j & mask];
         const bool near = d2[q] < range * range;
         const double gap = d2[q] - reach * reach;
         owner[kept] = (uint32_t)i, partner[kept] = (uint32_t)j, d2[kept] = gap;
         kept += near & ((j > i) | (j < lo) | (j >= hi));
     }
     return kept;
+}
+
+static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo, size_t hi)
+{
+    uint32_t *owner = nl->candidate_owner, *partner = nl->candidate;
+    double *d2 = nl->candidate_distance2;
+    const size_t mask = g->constants_mask;
+    if (mask == 0) return kept_near(n, owner, partner, d2, g->radius, mask, nl->skin, lo, hi, true);
+    return kept_near(n, owner, partner, d2, g->radius, mask, nl->skin, lo, hi, false);
 }
 
 /* The bucket of a value of the bound on the moves: an entry's check_at, or `moved` itself. One
