@@ -117,28 +117,37 @@ void grains_free(Grains *g)
     memset(g, 0, sizeof *g);
 }
 
+/* into[to++] = from[order[q]] for each q < n whose order[q] names an own grain (all of them:
+ * `all_own`, a copy with no test), for a field of `type`. */
+#define GATHER_OWN(type, into, from, order, n, n_own, all_own)                                  \
+    do {                                                                                         \
+        type *restrict into_ = (type *)(into);                                                   \
+        const type *restrict from_ = (const type *)(from);                                       \
+        if (all_own)                                                                             \
+            for (size_t q = 0; q < (n); q++) into_[q] = from_[(order)[q]];                       \
+        else                                                                                     \
+            for (size_t q = 0, to = 0; q < (n); q++)                                             \
+                if ((order)[q] < (n_own)) into_[to++] = from_[(order)[q]];                       \
+    } while (0)
+
 void grains_reorder(Grains *g, const size_t *order, size_t n)
 {
     size_t n_own = g->n_own;
     if (!g->field_spare) g->field_spare = malloc(g->capacity * sizeof(uint64_t));
     if (!g->field_spare) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
+    bool all_own = n == n_own; /* the regroup's order: the own grains alone */
+    for (size_t q = 0; q < n && all_own; q++) all_own = order[q] < n_own;
     Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
         /* alike grains read their constants from slot 0 and every slot holds the same */
         if (fields[k].constant && g->constants_mask == 0) continue;
-        size_t to = 0;
+        void *into = g->field_spare;
         if (fields[k].size == sizeof(uint64_t)) { /* into the spare, which takes its place */
-            const uint64_t *from = *fields[k].ptr;
-            uint64_t *into = g->field_spare;
-            for (size_t q = 0; q < n; q++)
-                if (order[q] < n_own) into[to++] = from[order[q]];
+            GATHER_OWN(uint64_t, into, *fields[k].ptr, order, n, n_own, all_own);
             g->field_spare = *fields[k].ptr;
             *fields[k].ptr = into;
         } else { /* a 4-byte field: through the spare, and copied back */
-            const uint32_t *from = *fields[k].ptr;
-            uint32_t *into = g->field_spare;
-            for (size_t q = 0; q < n; q++)
-                if (order[q] < n_own) into[to++] = from[order[q]];
+            GATHER_OWN(uint32_t, into, *fields[k].ptr, order, n, n_own, all_own);
             memcpy(*fields[k].ptr, into, n_own * fields[k].size);
         }
     }
