@@ -386,10 +386,13 @@ static __attribute__((noinline)) bool halo_near(const NeighbourList *nl, const l
  * is kept, moved to the front of the candidate arrays with its gap (squared distance less
  * squared contact distance). No branches: every candidate is written, and the count moves on
  * for those kept (the tests are hard to predict). Compiled for alike grains (one contact
- * distance, read once) and for any. Returns how many are kept. */
+ * distance, read once) and for any, and for candidates taken from their grain's half alone
+ * (`half`: the grains stored in cell order, see append_candidates), which skip that test.
+ * Returns how many are kept. */
 static inline __attribute__((always_inline)) size_t
 kept_near(size_t n, uint32_t *restrict owner, uint32_t *restrict partner, double *restrict d2,
-          const double *restrict R, size_t mask, double skin, size_t lo, size_t hi, const bool alike)
+          const double *restrict R, size_t mask, double skin, size_t lo, size_t hi,
+          const bool alike, const bool half)
 {
     const double reach_alike = R[0] + R[0], range_alike = (R[0] + skin) + R[0];
     size_t kept = 0;
@@ -400,18 +403,21 @@ kept_near(size_t n, uint32_t *restrict owner, uint32_t *restrict partner, double
         const bool near = d2[q] < range * range;
         const double gap = d2[q] - reach * reach;
         owner[kept] = (uint32_t)i, partner[kept] = (uint32_t)j, d2[kept] = gap;
-        kept += near & ((j > i) | (j < lo) | (j >= hi));
+        kept += half ? near : near & ((j > i) | (j < lo) | (j >= hi));
     }
     return kept;
 }
 
-static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo, size_t hi)
+static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo, size_t hi,
+                        bool half)
 {
     uint32_t *owner = nl->candidate_owner, *partner = nl->candidate;
     double *d2 = nl->candidate_distance2;
     const size_t mask = g->constants_mask;
-    if (mask == 0) return kept_near(n, owner, partner, d2, g->radius, mask, nl->skin, lo, hi, true);
-    return kept_near(n, owner, partner, d2, g->radius, mask, nl->skin, lo, hi, false);
+    const double *R = g->radius, skin = nl->skin;
+    if (mask == 0 && half) return kept_near(n, owner, partner, d2, R, mask, skin, lo, hi, true, true);
+    if (mask == 0) return kept_near(n, owner, partner, d2, R, mask, skin, lo, hi, true, false);
+    return kept_near(n, owner, partner, d2, R, mask, skin, lo, hi, false, false);
 }
 
 /* The bucket of a value of the bound on the moves: an entry's check_at, or `moved` itself. One
@@ -494,7 +500,7 @@ void KERNEL_FN(neighbours_build)(NeighbourList *nl, const Grains *g, size_t lo, 
                 q = append_run(nl, nl->halo_sorted, i, halo_begin[r], halo_end[r], q, false);
         }
         list_gaps(nl, g, nl->candidate_owner, nl->candidate, q, nl->candidate_distance2, true);
-        const size_t kept = keep_near(nl, g, q, lo, hi);
+        const size_t kept = keep_near(nl, g, q, lo, hi, ordered);
         /* the entries' next checks, from their gaps, and their buckets */
         next_checks(nl, g, nl->candidate_owner, nl->candidate, kept, nl->candidate_distance2);
         file_entries(nl, nl->candidate_owner, nl->candidate, nl->candidate_distance2, kept);
