@@ -568,7 +568,8 @@ static void due_reserve(NeighbourList *nl, size_t n)
         nl->due_owner = realloc(nl->due_owner, nl->due_capacity * sizeof *nl->due_owner);
         nl->due_partner = realloc(nl->due_partner, nl->due_capacity * sizeof *nl->due_partner);
         nl->gap = realloc(nl->gap, nl->due_capacity * sizeof *nl->gap);
-        if (!nl->due_owner || !nl->due_partner || !nl->gap) die(EXIT_INTERNAL, "out of memory for collisions");
+        if (!nl->due_owner || !nl->due_partner || !nl->gap)
+            die(EXIT_INTERNAL, "out of memory for collisions");
     }
     if (n > nl->touching_capacity) {
         nl->touching_capacity = 2 * n + 256;
