@@ -12,7 +12,6 @@
 
 enum {
     RUN_COPY = 4,      /* candidates of a run copied without a loop (most runs hold fewer) */
-    GAP_BATCH = 2048,  /* neighbour-list entries checked per vector pass */
     LIST_BATCH = 256,  /* grains whose candidates are taken together when the list is built */
     DUE_BUCKETS = 256  /* see neighbours.h */
 };
@@ -188,14 +187,32 @@ static void list_gaps(const NeighbourList *nl, const Grains *g, const uint32_t *
     else gaps(n, owner, partner, X, Y, Z, R, out, lx, ly, px, false, false);
 }
 
-/* Entry p's next check_at from the gap (squared distance minus squared contact distance) of its
- * pair now: half the distance beyond contact on top of the moves so far, less a margin for
- * rounding; a touching pair is due again at the next step. */
-static inline double next_check(const NeighbourList *nl, double gap, double reach)
+/* The next check_at of the pairs p of [0, n) (grain owner[p] with grain partner[p]), in place
+ * of their gaps (squared distance minus squared contact distance) now: half the distance beyond
+ * contact on top of the moves so far (`moved`), less a margin for rounding; a touching pair is
+ * due again at the next step. One pass of vector code for alike grains (one contact distance),
+ * the square roots taken four at a time. */
+static inline __attribute__((always_inline)) void
+checks(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
+       const double *restrict R, size_t mask, double *restrict gap, double moved, double margin,
+       const bool alike)
 {
-    const double d2 = gap + reach * reach; /* compared, not fmax: GCC calls libm for that */
-    const double apart = sqrt(d2 > 0.0 ? d2 : 0.0) - reach;
-    return nl->moved + 0.5 * apart - 1e-6 * nl->skin;
+    const double reach_alike = 2.0 * R[0];
+    for (size_t p = 0; p < n; p++) {
+        const double reach = alike ? reach_alike : R[owner[p] & mask] + R[partner[p] & mask];
+        const double d2 = gap[p] + reach * reach; /* compared, not fmax: GCC calls libm for that */
+        const double apart = sqrt(d2 > 0.0 ? d2 : 0.0) - reach;
+        gap[p] = moved + 0.5 * apart - margin;
+    }
+}
+
+static void next_checks(const NeighbourList *nl, const Grains *g, const uint32_t *owner,
+                        const uint32_t *partner, size_t n, double *gap)
+{
+    const size_t mask = g->constants_mask;
+    const double margin = 1e-6 * nl->skin;
+    if (mask == 0) checks(n, owner, partner, g->radius, mask, gap, nl->moved, margin, true);
+    else checks(n, owner, partner, g->radius, mask, gap, nl->moved, margin, false);
 }
 
 /* Makes room for `more` candidates after the first `used` (see neighbours_build). */
@@ -368,39 +385,69 @@ static __attribute__((noinline)) bool halo_near(const NeighbourList *nl, const l
  * of its grain, and in that grain's half of the list (partner after it, or not advanced here),
  * is kept, moved to the front of the candidate arrays with its gap (squared distance less
  * squared contact distance). No branches: every candidate is written, and the count moves on
- * for those kept (the tests are hard to predict). Returns how many are kept. */
-static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo, size_t hi)
+ * for those kept (the tests are hard to predict). Compiled for alike grains (one contact
+ * distance, read once) and for any, and for candidates taken from their grain's half alone
+ * (`half`: the grains stored in cell order, see append_candidates), which skip that test.
+ * Returns how many are kept. */
+static inline __attribute__((always_inline)) size_t
+kept_near(size_t n, uint32_t *restrict owner, uint32_t *restrict partner, double *restrict d2,
+          const double *restrict R, size_t mask, double skin, size_t lo, size_t hi,
+          const bool alike, const bool half)
 {
-    const size_t mask = g->constants_mask;
-    uint32_t *restrict owner = nl->candidate_owner, *restrict partner = nl->candidate;
-    double *restrict d2 = nl->candidate_distance2;
-    const double *restrict R = g->radius;
+    const double reach_alike = R[0] + R[0], range_alike = (R[0] + skin) + R[0];
     size_t kept = 0;
     for (size_t q = 0; q < n; q++) {
         const size_t i = owner[q], j = partner[q];
-        const double reach = R[i & mask] + R[j & mask], range = (R[i & mask] + nl->skin) + R[j & mask];
+        const double reach = alike ? reach_alike : R[i & mask] + R[j & mask];
+        const double range = alike ? range_alike : (R[i & mask] + skin) + R[j & mask];
         const bool near = d2[q] < range * range;
         const double gap = d2[q] - reach * reach;
         owner[kept] = (uint32_t)i, partner[kept] = (uint32_t)j, d2[kept] = gap;
-        kept += near & ((j > i) | (j < lo) | (j >= hi));
+        kept += half ? near : near & ((j > i) | (j < lo) | (j >= hi));
     }
     return kept;
 }
 
-/* Files an entry under the bucket of its check_at (see neighbours.h), or under none if it is
- * due only beyond the regroup bound. */
-static void bucket_add(NeighbourList *nl, ListEntry e)
+static size_t keep_near(NeighbourList *nl, const Grains *g, size_t n, size_t lo, size_t hi,
+                        bool half)
 {
-    if (!(e.check_at <= regroup_bound(nl))) return;
-    size_t b = e.check_at > 0.0 ? (size_t)(e.check_at / nl->bucket_width) : 0;
-    if (b >= DUE_BUCKETS) b = DUE_BUCKETS - 1;
-    struct DueBucket *k = &nl->bucket[b];
-    if (k->count == k->capacity) {
-        k->capacity = 2 * k->capacity + 64;
-        k->entry = realloc(k->entry, k->capacity * sizeof *k->entry);
-        if (!k->entry) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    uint32_t *owner = nl->candidate_owner, *partner = nl->candidate;
+    double *d2 = nl->candidate_distance2;
+    const size_t mask = g->constants_mask;
+    const double *R = g->radius, skin = nl->skin;
+    if (mask == 0 && half) return kept_near(n, owner, partner, d2, R, mask, skin, lo, hi, true, true);
+    if (mask == 0) return kept_near(n, owner, partner, d2, R, mask, skin, lo, hi, true, false);
+    return kept_near(n, owner, partner, d2, R, mask, skin, lo, hi, false, false);
+}
+
+/* The bucket of a value of the bound on the moves: an entry's check_at, or `moved` itself. One
+ * product for both, and rounding keeps order, so an entry due (check_at <= moved) is never in
+ * a bucket above moved's; every entry of a bucket below moved's is due. */
+static inline size_t bucket_of(const NeighbourList *nl, double at)
+{
+    const double b = at * nl->buckets_per_length;
+    return b > 0.0 ? b < (double)(DUE_BUCKETS - 1) ? (size_t)b : DUE_BUCKETS - 1 : 0;
+}
+
+static __attribute__((noinline)) void bucket_grow(struct DueBucket *k)
+{
+    k->capacity = 2 * k->capacity + 64;
+    k->entry = realloc(k->entry, k->capacity * sizeof *k->entry);
+    if (!k->entry) die(EXIT_INTERNAL, "out of memory for the neighbour list");
+}
+
+/* Files the entries of pairs p < n (owner[p], partner[p], check_at[p]) each under the bucket of
+ * its check_at (see neighbours.h), or under none if it is due only beyond the regroup bound. */
+static void file_entries(NeighbourList *nl, const uint32_t *owner, const uint32_t *partner,
+                         const double *check_at, size_t n)
+{
+    const double bound = regroup_bound(nl);
+    for (size_t p = 0; p < n; p++) {
+        if (!(check_at[p] <= bound)) continue;
+        struct DueBucket *k = &nl->bucket[bucket_of(nl, check_at[p])];
+        if (k->count == k->capacity) bucket_grow(k);
+        k->entry[k->count++] = (ListEntry){check_at[p], owner[p], partner[p]};
     }
-    k->entry[k->count++] = e;
 }
 
 /* The neighbour list of the grains of [lo, hi), found with the cells: every pair within contact
@@ -453,14 +500,10 @@ void KERNEL_FN(neighbours_build)(NeighbourList *nl, const Grains *g, size_t lo, 
                 q = append_run(nl, nl->halo_sorted, i, halo_begin[r], halo_end[r], q, false);
         }
         list_gaps(nl, g, nl->candidate_owner, nl->candidate, q, nl->candidate_distance2, true);
-        const size_t kept = keep_near(nl, g, q, lo, hi);
+        const size_t kept = keep_near(nl, g, q, lo, hi, ordered);
         /* the entries' next checks, from their gaps, and their buckets */
-        const size_t mask = g->constants_mask;
-        for (size_t k = 0; k < kept; k++) {
-            const uint32_t i = nl->candidate_owner[k], j = nl->candidate[k];
-            const double reach = g->radius[i & mask] + g->radius[j & mask];
-            bucket_add(nl, (ListEntry){next_check(nl, nl->candidate_distance2[k], reach), i, j});
-        }
+        next_checks(nl, g, nl->candidate_owner, nl->candidate, kept, nl->candidate_distance2);
+        file_entries(nl, nl->candidate_owner, nl->candidate, nl->candidate_distance2, kept);
     }
     nl->list_lo = lo, nl->list_hi = hi;
     nl->list_valid = true;
@@ -479,13 +522,9 @@ void neighbours_init(NeighbourList *nl, const double length[3], double skin,
     nl->skin = skin > 0 ? skin : 0.4 * largest_diameter;
     nl->reach = largest_diameter + nl->skin; /* the cell size */
     nl->cells_hold = SIZE_MAX;
-    nl->gap = malloc(GAP_BATCH * sizeof *nl->gap);
-    nl->due_owner = malloc(GAP_BATCH * sizeof *nl->due_owner);
-    nl->due_partner = malloc(GAP_BATCH * sizeof *nl->due_partner);
     nl->bucket = calloc(DUE_BUCKETS, sizeof *nl->bucket);
-    nl->bucket_width = regroup_bound(nl) / DUE_BUCKETS;
-    if (!nl->gap || !nl->due_owner || !nl->due_partner || !nl->bucket)
-        die(EXIT_INTERNAL, "out of memory for the neighbour list");
+    nl->buckets_per_length = DUE_BUCKETS / regroup_bound(nl);
+    if (!nl->bucket) die(EXIT_INTERNAL, "out of memory for the neighbour list");
 }
 
 void neighbours_free(NeighbourList *nl)
@@ -496,7 +535,6 @@ void neighbours_free(NeighbourList *nl)
     free(nl->gap);
     free(nl->due_owner);
     free(nl->due_partner);
-    free(nl->due);
     free(nl->halo_start);
     free(nl->halo_sorted);
     free(nl->halo_cell);
@@ -522,61 +560,79 @@ size_t neighbours_touching(NeighbourList *nl, const Grains *g)
 }
 #endif
 
-/* Files a touching pair for neighbours_touching's caller. */
-static void touch_add(NeighbourList *nl, uint32_t i, uint32_t j)
+/* Makes room for n due entries, and as many touching pairs. */
+static void due_reserve(NeighbourList *nl, size_t n)
 {
-    if (nl->touching == nl->touching_capacity) {
-        nl->touching_capacity = 2 * nl->touching_capacity + 256;
+    if (n > nl->due_capacity) {
+        nl->due_capacity = 2 * n + 1024;
+        nl->due_owner = realloc(nl->due_owner, nl->due_capacity * sizeof *nl->due_owner);
+        nl->due_partner = realloc(nl->due_partner, nl->due_capacity * sizeof *nl->due_partner);
+        nl->gap = realloc(nl->gap, nl->due_capacity * sizeof *nl->gap);
+        if (!nl->due_owner || !nl->due_partner || !nl->gap)
+            die(EXIT_INTERNAL, "out of memory for collisions");
+    }
+    if (n > nl->touching_capacity) {
+        nl->touching_capacity = 2 * n + 256;
         nl->touch_owner = realloc(nl->touch_owner, nl->touching_capacity * sizeof *nl->touch_owner);
         nl->touch_partner = realloc(nl->touch_partner, nl->touching_capacity * sizeof *nl->touch_partner);
         if (!nl->touch_owner || !nl->touch_partner) die(EXIT_INTERNAL, "out of memory for collisions");
     }
-    nl->touch_owner[nl->touching] = i, nl->touch_partner[nl->touching] = j;
-    nl->touching++;
 }
 
-/* The entries due are taken out of the buckets up to `moved`'s, their gaps found with the
- * vector pass GAP_BATCH at a time, and each given its next check and filed again. The due
- * entries, and so the result, are those a pass over the whole list would find: an entry's
- * bucket is never above `moved`'s when it is due. */
+/* The entries due are taken out of the buckets up to `moved`'s (those below it whole, its own
+ * sifted), their gaps found with one vector pass, and each given its next check and filed
+ * again; the touching ones are listed, with no branch (the test is hard to predict). The due
+ * entries, and so the result, are those a pass over the whole list would find (see
+ * bucket_of). */
 size_t KERNEL_FN(neighbours_touching)(NeighbourList *nl, const Grains *g)
 {
     const double moved = nl->moved;
-    size_t last = moved > 0.0 ? (size_t)(moved / nl->bucket_width) : 0, due = 0;
-    if (last >= DUE_BUCKETS) last = DUE_BUCKETS - 1;
-    for (size_t b = 0; b <= last; b++) {
-        struct DueBucket *k = &nl->bucket[b];
-        if (due + k->count > nl->due_capacity) {
-            nl->due_capacity = 2 * (due + k->count) + 1024;
-            nl->due = realloc(nl->due, nl->due_capacity * sizeof *nl->due);
-            if (!nl->due) die(EXIT_INTERNAL, "out of memory for collisions");
-        }
-        size_t kept = 0;
-        for (size_t q = 0; q < k->count; q++) {
-            const ListEntry e = k->entry[q];
-            if (e.check_at > moved) k->entry[kept++] = e;
-            else nl->due[due++] = e;
-        }
-        k->count = kept;
-    }
-    nl->touching = 0;
-    const size_t mask = g->constants_mask;
+    const size_t last = bucket_of(nl, moved);
+    size_t most = 0, due = 0;
+    for (size_t b = 0; b <= last; b++) most += nl->bucket[b].count;
+    due_reserve(nl, most);
     uint32_t *restrict owner = nl->due_owner, *restrict partner = nl->due_partner;
-    for (size_t d0 = 0; d0 < due; d0 += GAP_BATCH) {
-        const size_t n = due - d0 > GAP_BATCH ? GAP_BATCH : due - d0;
-        for (size_t k = 0; k < n; k++) owner[k] = nl->due[d0 + k].owner, partner[k] = nl->due[d0 + k].partner;
-        list_gaps(nl, g, owner, partner, n, nl->gap, false);
-        for (size_t k = 0; k < n; k++) {
-            const size_t i = owner[k], j = partner[k];
-            const double reach = g->radius[i & mask] + g->radius[j & mask];
-            bucket_add(nl, (ListEntry){next_check(nl, nl->gap[k], reach), (uint32_t)i, (uint32_t)j});
-            if (nl->gap[k] < 0.0) touch_add(nl, (uint32_t)i, (uint32_t)j);
-        }
+    for (size_t b = 0; b < last; b++) {
+        struct DueBucket *k = &nl->bucket[b];
+        for (size_t q = 0; q < k->count; q++)
+            owner[due + q] = k->entry[q].owner, partner[due + q] = k->entry[q].partner;
+        due += k->count;
+        k->count = 0;
     }
-    return nl->touching;
+    struct DueBucket *k = &nl->bucket[last];
+    size_t kept = 0;
+    for (size_t q = 0; q < k->count; q++) {
+        const ListEntry e = k->entry[q];
+        if (e.check_at > moved) k->entry[kept++] = e;
+        else owner[due] = e.owner, partner[due] = e.partner, due++;
+    }
+    k->count = kept;
+    double *restrict gap = nl->gap;
+    list_gaps(nl, g, owner, partner, due, gap, false);
+    uint32_t *restrict touch_owner = nl->touch_owner, *restrict touch_partner = nl->touch_partner;
+    size_t touching = 0;
+    for (size_t q = 0; q < due; q++) {
+        touch_owner[touching] = owner[q], touch_partner[touching] = partner[q];
+        touching += gap[q] < 0.0;
+    }
+    next_checks(nl, g, owner, partner, due, gap);
+    file_entries(nl, owner, partner, gap, due);
+    nl->touching = touching;
+    return touching;
 }
 
 #ifndef KERNEL_VARIANT
+void neighbours_mark_partners(const NeighbourList *nl, size_t first, size_t n,
+                              unsigned char *listed)
+{
+    if (n > first) memset(listed, 0, n - first);
+    for (size_t b = 0; b < DUE_BUCKETS; b++)
+        for (size_t q = 0; q < nl->bucket[b].count; q++) {
+            const size_t j = nl->bucket[b].entry[q].partner;
+            if (j >= first && j < n) listed[j - first] = 1;
+        }
+}
+
 bool neighbours_moved(NeighbourList *nl, double farthest_move)
 {
     nl->moved += farthest_move;

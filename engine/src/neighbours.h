@@ -49,12 +49,13 @@ typedef struct NeighbourList {
     bool list_valid;
     size_t list_lo, list_hi;
     struct DueBucket *bucket;
-    double bucket_width;               /* m */
-    struct ListEntry *due;             /* scratch: this step's due entries */
+    double buckets_per_length;         /* 1/m: DUE_BUCKETS over the regroup bound */
+    /* scratch: this step's due entries, their grains, and their gaps (squared distance minus
+     * squared contact distance) */
     size_t due_capacity;
-    uint32_t *due_owner, *due_partner; /* scratch: their grains, GAP_BATCH at a time */
+    uint32_t *due_owner, *due_partner;
+    double *gap;
     double moved;              /* m: bound on how far any grain moved since the regroup */
-    double *gap;               /* scratch: squared distance minus squared contact distance */
     /* scratch for the list build: a batch's candidate pairs (candidate_owner[q], candidate[q]),
      * and their squared distances (m^2) */
     size_t candidates_capacity;
@@ -79,6 +80,10 @@ void neighbours_prepare(NeighbourList *nl, const Grains *g, size_t lo, size_t hi
 /* The pairs of the list that touch now: the due entries are looked at and filed again, and the
  * touching ones left in touch_owner[k], touch_partner[k], k < touching. Returns how many. */
 size_t neighbours_touching(NeighbourList *nl, const Grains *g);
+
+/* listed[k] for each grain first + k of first..n-1: whether the list names it as a partner. */
+void neighbours_mark_partners(const NeighbourList *nl, size_t first, size_t n,
+                              unsigned char *listed);
 
 /* Adds a step's farthest move (m) of any grain to the bound on how far every grain moved since
  * the regroup. The move may be taken less a drift that is the same for every grain in that
