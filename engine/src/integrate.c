@@ -707,8 +707,15 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         double room = fmin_fast(x[2] - (r + bed_top), top - (x[2] + r));
         room = fmin_fast(room, fmin_fast(x[0] - left, lx - x[0]));
         room = fmin_fast(room, fmin_fast(x[1], ly - x[1]));
-        b->flagged[j] = (room <= 0.0) | (lattice & bed_lattice_near(x[0], x[1], x[2], r, bed_d,
-                                                                     sx, sy, per_x, per_y));
+        b->flagged[j] = room <= 0.0;
+    }
+    if (lattice) { /* a pass of its own, so that the other beds pay nothing for it */
+        const double *px = in_place ? X + lo : b->x, *py = in_place ? Y + lo : b->y;
+        const double *pz = in_place ? Z + lo : b->z;
+        for (size_t j = 0; j < n; j++) {
+            const double r = alike ? radius_alike : g->radius[lo + j];
+            b->flagged[j] |= bed_lattice_near(px[j], py[j], pz[j], r, bed_d, sx, sy, per_x, per_y);
+        }
     }
     if (!in_place) {
         const size_t bytes = n * sizeof(double);
