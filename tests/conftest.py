@@ -8,9 +8,10 @@ every worker; while that worker waits on the page, the others keep the cores bus
 The folders whose tests wait longest (the browser, the service, the grading class) go first,
 so that short engine and library files fill the end of the run on each worker.
 
-`-n auto` starts one worker more than the machine has cores (at most --maxprocesses): much of
-the suite waits (on the service, the browser, mpirun's start-up), and a 2-core machine kept only
-1.3 cores busy with two workers (idle: 3 min 35 s with three against 3 min 54 s with two).
+`-n auto` starts two workers per core (at most --maxprocesses, 4): much of the suite waits (on
+the service, the browser, mpirun's start-up), so that a 2-core machine keeps its cores busy only
+with more workers than cores (idle: 3 min 54 s with two workers, 3 min 20 s with three, 3 min
+0 s with four).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 
 
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
-    return (os.cpu_count() or 1) + 1
+    return 2 * (os.cpu_count() or 1)
 
 
 def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
