@@ -15,15 +15,11 @@ import subprocess
 import time
 from pathlib import Path
 
+from tests.ports import free_port
+
 DAEMONS = ("munged", "slurmctld", "slurmd")
 CLIENTS = ("sbatch", "squeue", "scancel", "sacct", "scontrol", "sinfo")
 SBIN = (Path("/usr/sbin"), Path("/usr/bin"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _which(name: str) -> str | None:

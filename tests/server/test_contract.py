@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -18,6 +17,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.ports import free_port
 from tests.server import signin
 from tests.server.conftest import ROOT, TEACHER_TOKEN
 
@@ -32,12 +32,6 @@ MUST_PASS = {
 }
 # cases per operation: (phases, max examples) for each caller
 BUDGET = {"instructor": ("examples,fuzzing", 3), "student": ("examples,fuzzing", 3)}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import os
 import signal
-import socket
 import sqlite3
 import subprocess
 import sys
@@ -17,17 +16,12 @@ import h5py
 import httpx
 import pytest
 
+from tests.ports import free_port
 from tests.server.conftest import LONG, ROOT, SHORT
 from tests.server.routes.test_runs import group_alive
 from tests.server.signin import sign_in
 
 TOKEN = "restart-teacher"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Service:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -28,6 +27,7 @@ from playwright.sync_api import (
 )
 
 from sedlab.engine import MPI_ROOT_ENV
+from tests.ports import free_port
 from tests.server.signin import PASSWORD, enrol, sign_in
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,12 +43,6 @@ CHROMIUM_ARGS = [
 # service tests and a loaded machine takes its time importing the service
 START_SECONDS = 120
 TEACHER_TOKEN = "web-test-teacher"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class Service:
