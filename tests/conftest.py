@@ -10,8 +10,7 @@ so that short engine and library files fill the end of the run on each worker.
 
 `-n auto` starts two workers per core (at most --maxprocesses, 4): much of the suite waits (on
 the service, the browser, mpirun's start-up), so that a 2-core machine keeps its cores busy only
-with more workers than cores (idle: 3 min 54 s with two workers, 3 min 20 s with three, 3 min
-0 s with four).
+with more workers than cores (the measurements are in the commits that chose the count).
 """
 
 from __future__ import annotations
