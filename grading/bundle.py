@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
+import jsonschema_rs
 
 REPORT = "report.json"
 SCHEMA_FILE = Path(__file__).with_name("report.schema.json")
@@ -96,12 +97,23 @@ def schema() -> dict[str, Any]:
     return json.loads(SCHEMA_FILE.read_text())
 
 
+@cache
+def _validators() -> tuple[jsonschema_rs.Draft202012Validator, jsonschema.Draft202012Validator]:
+    """The format's schema compiled twice: jsonschema-rs answers "valid?" fast (a class's
+    reports are nearly all valid), jsonschema words the errors of the few that are not."""
+    return jsonschema_rs.Draft202012Validator(schema()), jsonschema.Draft202012Validator(schema())
+
+
 def validate(report: Any) -> None:
     """Raise BundleError naming the first place where report.json breaks the format."""
     if not isinstance(report, dict):
         raise BundleError("report.json does not hold a JSON object")
-    validator = jsonschema.Draft202012Validator(schema())
-    errors = sorted(validator.iter_errors(report), key=lambda e: list(e.absolute_path))
+    fast, worded = _validators()
+    errors = (
+        []
+        if fast.is_valid(report)
+        else sorted(worded.iter_errors(report), key=lambda e: list(e.absolute_path))
+    )
     if errors:
         e = errors[0]
         where = "/".join(str(p) for p in e.absolute_path) or "the top level"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -144,7 +144,13 @@ def _fmt(value: Any, unit: str) -> str:
     return f"{text} {unit}".strip() if unit else text
 
 
-def _canon(value: Any) -> str:
+def _canon(value: Any) -> Hashable:
+    """A key equal for equal JSON values, 1 and 1.0 apart as JSON writes them apart. Scalars,
+    nearly every value of a flattened scene, are keyed without a JSON encoding."""
+    if isinstance(value, float):
+        return (float, repr(value))
+    if value is None or isinstance(value, (bool, int, str)):
+        return (type(value), value)
     return json.dumps(value, sort_keys=True)
 
 
@@ -319,7 +325,7 @@ def choice_of_values(ctx: Context, bundle: Bundle, crit: dict[str, Any]) -> Crit
     counts: dict[str, int] = {}
     for key in params:
         r = ctx.range(key)
-        values: dict[str, Any] = {}
+        values: dict[Hashable, Any] = {}
         for s in scenes:
             if key in s:
                 values.setdefault(_canon(s[key]), s[key])
