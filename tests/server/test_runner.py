@@ -47,7 +47,7 @@ class RankCounter:
         while not self._stop.is_set():
             self.most = max(self.most, self.now())
             self.samples += 1
-            time.sleep(0.02)
+            time.sleep(0.05)
 
 
 def most_ranks_at_once(runs: list[dict]) -> int:

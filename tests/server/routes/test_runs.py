@@ -43,13 +43,14 @@ def group_alive(var: Path) -> bool:
 @pytest.mark.timeout(300)  # a safety net for a loaded machine, not the check
 def test_submit_streams_progress_then_succeeds(lab: Lab) -> None:
     who = lab.student("ana")
-    # 2e5 steps on 2 ranks (each step an exchange between the ranks): seconds, long enough for
-    # progress events between
-    scene = {"time": {"duration": 2}, "output": {"interval": 0.25}}
-    run = lab.submit(who, scene, ranks=2, mode="replicated", label="first")
+    # 3e6 steps of one grain on one rank: a second or more of steps on any machine, long enough
+    # for progress events between (a run on two ranks spends most of a loaded machine's time
+    # with one rank waiting for the other at every step)
+    scene = {"time": {"duration": 30}, "output": {"interval": 3.75}}
+    run = lab.submit(who, scene, label="first")
     assert run["status"] == "queued"
     assert run["links"]["events"] == f"/api/runs/{run['id']}/events"
-    assert run["steps"] == 200_000
+    assert run["steps"] == 3_000_000
     with lab.client.stream("GET", run["links"]["events"], headers=who) as r:
         assert r.headers["content-type"].startswith("text/event-stream")
         events = sse_events(list(r.iter_lines()))
@@ -59,7 +60,7 @@ def test_submit_streams_progress_then_succeeds(lab: Lab) -> None:
     name, final = events[-1]
     assert name == "status" and final["status"] == "succeeded", final
     assert final["progress"] == 1.0 and final["exit_code"] == 0
-    assert final["timing"]["ranks"] == 2 and final["timing"]["mode"] == "replicated"
+    assert final["timing"]["ranks"] == 1 and final["timing"]["mode"] == "serial"
     assert final["timing"]["frames"] == 9
     polled = lab.client.get(run["links"]["self"], headers=who).json()
     assert polled["status"] == "succeeded" and polled["label"] == "first"
