@@ -23,8 +23,10 @@ esac
 lib_pkgs=(openmpi-bin libhdf5-103-1 libcjson1 python3 libjs-three)
 build_pkgs=(build-essential pkg-config openmpi-bin libopenmpi-dev libhdf5-dev libcjson-dev
             python3 python3-venv python3-pip libjs-three)
+# chromium-headless-shell: the page's tests' browser (Chromium's engine without the desktop
+# browser's own UI, which the full chromium renders even when headless)
 # the aarch64 cross compiler and qemu-user: the NEON kernels' test (tests/engine/test_kernels.py)
-test_pkgs=(paraview python3-paraview xvfb xauth chromium lammps gcc-aarch64-linux-gnu
+test_pkgs=(paraview python3-paraview xvfb xauth chromium-headless-shell lammps gcc-aarch64-linux-gnu
            libc6-dev-arm64-cross qemu-user)
 # the runner's slurm backend and its tests' single-node cluster (slurmctld, slurmd, munge)
 slurm_pkgs=(slurmctld slurmd slurm-client munge)

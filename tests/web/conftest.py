@@ -1,4 +1,5 @@
-"""The real service in a subprocess on a free loopback port, and Debian's Chromium driving the page.
+"""The real service in a subprocess on a free loopback port, and Debian's headless Chromium
+(chromium-headless-shell) driving the page.
 
 Screenshots of each step go to tests/output/web/ (git-ignored), to be looked at by a person.
 """
@@ -32,7 +33,7 @@ from tests.server.signin import PASSWORD, enrol, sign_in
 
 ROOT = Path(__file__).resolve().parents[2]
 SHOTS = ROOT / "tests" / "output" / "web"
-CHROMIUM = "/usr/bin/chromium"
+CHROMIUM = "/usr/bin/chromium-headless-shell"
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--disable-background-networking",
@@ -120,7 +121,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
 @pytest.fixture(scope="session")
 def browser() -> Iterator[Browser]:
     if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs Debian's chromium")
+        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs Debian's chromium-headless-shell")
     with sync_playwright() as p:
         b = p.chromium.launch(
             executable_path=CHROMIUM,
