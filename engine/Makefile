@@ -42,9 +42,9 @@ LONGEST = build/sanitize/obj/integrate.o $(KERNEL_VARIANTS:%=build/obj/integrate
 all: $(LONGEST) build/sedsim tests
 
 # unit checks of single kernels (run by tests/engine/test_kernels.py)
-build/test_fastmath: tests/test_fastmath.c src/fastmath.h src/fastmath_table.h
+build/test_fastmath: tests/test_fastmath.c src/fastmath.h src/fastmath_table.h src/fastmath_table.c
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -o $@ tests/test_fastmath.c -lm
+	$(CC) $(CFLAGS) -o $@ tests/test_fastmath.c src/fastmath_table.c -lm
 
 # what one grain costs in each kernel (run by bench/scaling.py); its own loops are built for this
 # CPU when the engine dispatches, as the engine's advance is
@@ -53,16 +53,16 @@ build/bench_kernels: tests/bench_kernels.c $(filter-out build/obj/sedsim.o,$(OBJ
 	$(CC) $(CFLAGS) $(BENCH_ARCH) -o $@ tests/bench_kernels.c $(filter-out build/obj/sedsim.o,$(OBJ)) $(LDLIBS)
 
 # the force loop as vector code against one grain at a time (run by tests/engine/test_kernels.py)
-build/test_force_loop: tests/test_force_loop.c $(wildcard src/*.h)
+build/test_force_loop: tests/test_force_loop.c src/fastmath_table.c $(wildcard src/*.h)
 	@mkdir -p $(@D)
-	$(CC) $(CFLAGS) -o $@ tests/test_force_loop.c -lm
+	$(CC) $(CFLAGS) -o $@ tests/test_force_loop.c src/fastmath_table.c -lm
 
 tests: build/test_fastmath build/test_force_loop build/bench_kernels build/sanitize/sedsim
 
 # fastmath.h against SLEEF and libmvec on AVX2 (bench/results/vector_math.md; needs libsleef-dev)
-build/vector_math: tools/vector_math.c src/fastmath.h src/fastmath_table.h
+build/vector_math: tools/vector_math.c src/fastmath.h src/fastmath_table.h src/fastmath_table.c
 	$(CC) $(filter-out -march=%,$(CFLAGS)) -march=x86-64-v3 $(shell pkg-config --cflags sleef) \
-	    -o $@ tools/vector_math.c $(shell pkg-config --libs sleef) -lmvec -lm
+	    -o $@ tools/vector_math.c src/fastmath_table.c $(shell pkg-config --libs sleef) -lmvec -lm
 
 # aarch64 (NEON): the kernels that need no library but libm, cross-compiled and linked
 # statically, so that they run under qemu-aarch64 (tests/engine/test_kernels.py); the
@@ -71,8 +71,8 @@ AARCH64_CC = aarch64-linux-gnu-gcc
 AARCH64_FLAGS = -O3 -fno-math-errno -fno-trapping-math -fopenmp-simd -std=c11 -D_GNU_SOURCE \
                 -Wall -Wextra -Wno-unused-parameter -static
 aarch64: build/aarch64/test_fastmath build/aarch64/test_force_loop
-build/aarch64/test_%: tests/test_%.c $(wildcard src/*.h) | build/aarch64
-	$(AARCH64_CC) $(AARCH64_FLAGS) -fopt-info-vec-optimized=$@.vec -o $@ $< -lm
+build/aarch64/test_%: tests/test_%.c src/fastmath_table.c $(wildcard src/*.h) | build/aarch64
+	$(AARCH64_CC) $(AARCH64_FLAGS) -fopt-info-vec-optimized=$@.vec -o $@ $< src/fastmath_table.c -lm
 build/aarch64:
 	mkdir -p $@
 

@@ -40,7 +40,8 @@
 #define MUL_ADD_SINGLE(a, b, c) ((a) * (b) + (c))
 #endif
 
-/* ln c for the centre c of each interval of [1, 2), and 2^(j/64): compile-time constants */
+/* ln c for the centre c of each interval of [1, 2), 2^(j/64) and the drag power's scales (const
+ * tables, defined once in fastmath_table.c), and the drag power's polynomial */
 #include "fastmath_table.h"
 
 /* A number's bits as an unsigned integer of its width, and back:

@@ -1,4 +1,5 @@
-"""Writes engine/src/fastmath_table.h, the tables of fast_log and fast_exp (fastmath.h):
+"""Writes engine/src/fastmath_table.h and fastmath_table.c, the tables of fast_log, fast_exp and
+fast_drag_power (fastmath.h):
 
 - ln c for the centres c = 1 + k/N, k = 0..N-1, N = 512, that fast_log rounds the mantissa of
   its argument to (c = 2 is the next binade's 1; fast_log_single needs no table);
@@ -6,16 +7,22 @@
 - fast_drag_power's x^0.3435 at the centres 1 + k/32 of each binade 2^-200..2^20 (as (1/c)^-0.3435
   of the rounded 1/c it divides out), and its polynomial in x/c - 1.
 
-    python3 engine/tools/fastmath_table.py > engine/src/fastmath_table.h
+    python3 engine/tools/fastmath_table.py h > engine/src/fastmath_table.h
+    python3 engine/tools/fastmath_table.py c > engine/src/fastmath_table.c
 
-The tables are compile-time constants so that the compiler knows no store in the force loop
-can change them (it then turns the loop into vector code). ln c is taken as -ln(1/c) of the
+The header holds the sizes, the polynomial's coefficients (constants the compiler folds into
+the code) and the tables' declarations; the tables themselves (some 180 KB of source) are
+defined once in fastmath_table.c, so that the translation units that include fastmath.h (the
+advance is compiled once per vector extension) do not each parse them. They are const objects,
+so that the compiler knows no store in the force loop can change them (it then turns the loop
+into vector code). ln c is taken as -ln(1/c) of the
 rounded 1/c that fast_log divides out (1.0 / c, correctly rounded as here), so that
 m * (1/c) = 1 + r holds for the value fast_log takes; c = 1 gives 1/c = 1 and ln c = 0
 exactly, so that fast_log(1) = 0.
 """
 
 import math
+import sys
 from decimal import Decimal, getcontext
 from fractions import Fraction
 
@@ -28,30 +35,46 @@ DRAG_BITS = 5  # its centres: 32 to a binade
 DRAG_DEGREE = 6  # its polynomial in x / centre - 1
 
 
-def print_array(ctype: str, name: str, size: str, values: list[float], literal: str) -> None:
-    print(f"static const {ctype} {name}[{size}] __attribute__((unused)) = {{")
+def print_array(
+    ctype: str, name: str, size: str, values: list[float], literal: str, where: str
+) -> None:
+    """An array in the header ("h": its declaration), in the source ("c": its definition), or
+    ("inline") defined in the header itself, for a few constants the compiler should see."""
+    if where == "h":
+        print(f"extern const {ctype} {name}[{size}];")
+        return
+    if where == "inline":
+        print(f"static const {ctype} {name}[{size}] __attribute__((unused)) = {{")
+    else:
+        print(f"const {ctype} {name}[{size}] = {{")
     for k in range(0, len(values), 4):
         print("    " + " ".join(f"{float.hex(v)}{literal}," for v in values[k : k + 4]))
     print("};")
 
 
-def log_table(bits: int) -> None:
+def define(line: str, where: str) -> None:
+    """A #define, written in the header only."""
+    if where == "h":
+        print(line)
+
+
+def log_table(bits: int, where: str) -> None:
     """The defines and the array of the log table."""
     n = 1 << bits
     inv = [1.0 / (1.0 + k / n) for k in range(n)]
     logs = [-math.log(v) for v in inv]
-    print(f"#define FASTMATH_LOG_BITS {bits}")
-    print("#define FASTMATH_LOG_INTERVALS (1 << FASTMATH_LOG_BITS)")
-    print_array("double", "fastmath_log_centre", "FASTMATH_LOG_INTERVALS", logs, "")
+    define(f"#define FASTMATH_LOG_BITS {bits}", where)
+    define("#define FASTMATH_LOG_INTERVALS (1 << FASTMATH_LOG_BITS)", where)
+    print_array("double", "fastmath_log_centre", "FASTMATH_LOG_INTERVALS", logs, "", where)
 
 
-def exp_table(bits: int) -> None:
+def exp_table(bits: int, where: str) -> None:
     """2^(j/2^bits) for j = 0..2^bits-1, each the double nearest to the exact value (summed in
     rational arithmetic; float() of a Fraction rounds correctly)."""
     values = [float(exp2_fraction(Fraction(j, 1 << bits))) for j in range(1 << bits)]
-    print(f"#define FASTMATH_EXP_BITS {bits}")
-    print("#define FASTMATH_EXP_STEPS (1 << FASTMATH_EXP_BITS)")
-    print_array("double", "fastmath_exp2_step", "FASTMATH_EXP_STEPS", values, "")
+    define(f"#define FASTMATH_EXP_BITS {bits}", where)
+    define("#define FASTMATH_EXP_STEPS (1 << FASTMATH_EXP_BITS)", where)
+    print_array("double", "fastmath_exp2_step", "FASTMATH_EXP_STEPS", values, "", where)
 
 
 def exp2_fraction(t: Fraction) -> Fraction:
@@ -69,7 +92,9 @@ def ln2_fraction() -> Fraction:
     return sum((Fraction(1, k * 2**k) for k in range(1, 120)), Fraction(0))
 
 
-def drag_power_table(p: Decimal, lowest: int, highest: int, bits: int, degree: int) -> None:
+def drag_power_table(
+    p: Decimal, lowest: int, highest: int, bits: int, degree: int, where: str
+) -> None:
     """x^p for x = c (1 + t), c the centre nearest to x of those with `bits` bits of mantissa
     (1 + k/2^bits, k = 0..2^bits-1, times 2^e for e = lowest..highest, and 2^(highest+1) where
     the rounding carries), 1 + t = x RN(1/c) as fast_drag_power takes it: the table holds
@@ -105,18 +130,22 @@ def drag_power_table(p: Decimal, lowest: int, highest: int, bits: int, degree: i
                 after[i] -= c
             before, now = now, after
     coefficients = [float(c / half**i) for i, c in enumerate(mono)]  # in t = half s
-    print(f"#define FASTMATH_DRAG_LOWEST ({lowest})")
-    print(f"#define FASTMATH_DRAG_HIGHEST {highest}")
-    print(f"#define FASTMATH_DRAG_BITS {bits}")
+    define(f"#define FASTMATH_DRAG_LOWEST ({lowest})", where)
+    define(f"#define FASTMATH_DRAG_HIGHEST {highest}", where)
+    define(f"#define FASTMATH_DRAG_BITS {bits}", where)
     print_array(
         "double",
         "fastmath_drag_scale",
         "((FASTMATH_DRAG_HIGHEST - FASTMATH_DRAG_LOWEST + 1) << FASTMATH_DRAG_BITS) + 1",
         scale,
         "",
+        where,
     )
-    print(f"#define FASTMATH_DRAG_DEGREE {degree}")
-    print_array("double", "fastmath_drag_poly", "FASTMATH_DRAG_DEGREE + 1", coefficients, "")
+    define(f"#define FASTMATH_DRAG_DEGREE {degree}", where)
+    if where == "h":
+        print_array(
+            "double", "fastmath_drag_poly", "FASTMATH_DRAG_DEGREE + 1", coefficients, "", "inline"
+        )
 
 
 def cos_decimal(x: Decimal) -> Decimal:
@@ -140,10 +169,20 @@ def chebyshev_t(k: int, t: Decimal) -> Decimal:
 
 
 def main() -> None:
-    print("/* fastmath_table.h: written by engine/tools/fastmath_table.py; do not edit. */")
-    log_table(BITS)
-    exp_table(EXP_BITS)
-    drag_power_table(DRAG_POWER, DRAG_LOWEST, DRAG_HIGHEST, DRAG_BITS, DRAG_DEGREE)
+    if len(sys.argv) != 2 or sys.argv[1] not in ("h", "c"):
+        sys.exit("usage: fastmath_table.py h|c  (the header or the source, on stdout)")
+    where = sys.argv[1]
+    print(f"/* fastmath_table.{where}: written by engine/tools/fastmath_table.py; do not edit. */")
+    if where == "h":
+        print("#ifndef SEDSIM_FASTMATH_TABLE_H")
+        print("#define SEDSIM_FASTMATH_TABLE_H")
+    else:
+        print('#include "fastmath_table.h"')
+    log_table(BITS, where)
+    exp_table(EXP_BITS, where)
+    drag_power_table(DRAG_POWER, DRAG_LOWEST, DRAG_HIGHEST, DRAG_BITS, DRAG_DEGREE, where)
+    if where == "h":
+        print("#endif")
 
 
 if __name__ == "__main__":

@@ -21,12 +21,16 @@ def test_fast_power_log_and_exp_match_libm():
     assert "max relative error" in p.stdout
 
 
-def test_fastmath_tables_are_what_their_generator_writes():
-    """engine/src/fastmath_table.h is generated; a hand edit or a changed generator shows here."""
+@pytest.mark.parametrize("part", ["h", "c"])
+def test_fastmath_tables_are_what_their_generator_writes(part: str):
+    """engine/src/fastmath_table.h and .c are generated; a hand edit or a changed generator
+    shows here."""
     script = ROOT / "engine" / "tools" / "fastmath_table.py"
-    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [sys.executable, str(script), part], capture_output=True, text=True, timeout=60
+    )
     assert p.returncode == 0, p.stderr
-    assert p.stdout == (ROOT / "engine" / "src" / "fastmath_table.h").read_text()
+    assert p.stdout == (ROOT / "engine" / "src" / f"fastmath_table.{part}").read_text()
 
 
 def kernel_variants() -> tuple[list[str], str]:
