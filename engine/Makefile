@@ -78,8 +78,11 @@ build/aarch64:
 
 # the engine under AddressSanitizer and UndefinedBehaviorSanitizer, for the fuzz tests
 # (tests/engine/test_fuzz.py): any report ends the run with exit 99; line tables only (-g1) are
-# all a report's stack needs, and integrate.c compiles in three quarters of the time
-SANITIZE = -O1 -g1 -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+# all a report's stack needs, and integrate.c compiles in three quarters of the time; every
+# scene takes the advance's general kernel (SEDSIM_ANY_KERNEL_ONLY, integrate.c: the same code
+# as the sediment kernels, which fix its switches), and integrate.c compiles in less than half
+SANITIZE = -O1 -g1 -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer \
+           -DSEDSIM_ANY_KERNEL_ONLY
 SAN_OBJ = $(SRC:src/%.c=build/sanitize/obj/%.o)
 sanitize: build/sanitize/sedsim
 build/sanitize/sedsim: $(SAN_OBJ)

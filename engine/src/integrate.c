@@ -735,6 +735,7 @@ static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t
                          st->turbulence.on);
 }
 
+#ifndef SEDSIM_ANY_KERNEL_ONLY
 /* The sediment scene (log-law flow, Schiller-Naumann drag, shear lift, no Magnus force), one
  * kernel per integrator, per grain population (alike grains read their constants once) and per
  * precision. */
@@ -770,6 +771,15 @@ static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
         return advance_any;
     return sediment_kernels[st->integrator][g->constants_mask != 0][law->single];
 }
+#else
+/* The sanitizer's build (engine/Makefile): every scene through advance_any, the same
+ * advance_block with the law's switches read at run time (the sediment kernels are it with
+ * them fixed), compiled once where the kernels above compile it twenty times more */
+static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
+{
+    return advance_any;
+}
+#endif
 
 AdvanceResult ADVANCE_GRAINS(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
