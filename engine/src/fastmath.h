@@ -7,7 +7,7 @@
  *   ln x: x = m 2^e with m in [1, 2); x = c 2^e (1 + r) with c 2^e the nearest to x of the
  *         centres 1, 1 + 1/512, ..., 2 of each binade (x's bits rounded: c = 2 is the next
  *         binade's 1), so |r| <= 1/1024 and ln(1 + r) is a degree-4 polynomial (truncation
- *         below 2e-16); ln x = e ln 2 + ln c + ln(1 + r). ln c is read from a table, 1/(c 2^e)
+ *         below 2e-16); ln x = e ln 2 + ln c + ln(1 + r). ln c is read from a table, c 2^e
  *         divided out of x: on AVX2 a table read is four scalar loads behind four moves of the
  *         index out of the vector register, where a division is one instruction
  *         (bench/results/engine_notes.md, "The force loop on AVX2").
@@ -98,8 +98,9 @@ HOT_INLINE float blend_single(int when, float a, float b)
 HOT_INLINE double fast_log(double x)
 {
     /* the centre nearest to x, c 2^e with c = 1 + k/N (k = N is 2^(e+1), the carry into the
-     * exponent), from x's bits rounded to FASTMATH_LOG_BITS bits of mantissa; x (1/(c 2^e))
-     * is m (1/c) with the table's correctly rounded 1/c */
+     * exponent), from x's bits rounded to FASTMATH_LOG_BITS bits of mantissa; x - c 2^e is
+     * exact (the two are within a factor 2), so r = (x - c 2^e)/(c 2^e) is one rounding of
+     * x/(c 2^e) - 1, and one division: no multiplication after it */
     const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_LOG_BITS));
     const double centre =
         fastmath_bits_to_double(rounded & ~((1ull << (52 - FASTMATH_LOG_BITS)) - 1));
@@ -108,12 +109,13 @@ HOT_INLINE double fast_log(double x)
     const double e =
         fastmath_bits_to_double((rounded >> 52) | 0x4330000000000000ull) - (0x1p52 + 1023.0);
     const uint64_t k = (rounded >> (52 - FASTMATH_LOG_BITS)) & (FASTMATH_LOG_INTERVALS - 1);
-    const double r = MUL_ADD(x, 1.0 / centre, -1.0), r2 = r * r;
+    const double r = (x - centre) / centre, r2 = r * r;
     /* ln(1 + r) = r + r^2 (-1/2 + r/3 - r^2/4), by Estrin's scheme (a short chain of dependent
      * operations, so that one grain alone does not wait on a long Horner chain) */
     const double q = MUL_ADD(r2, -1.0 / 4.0, MUL_ADD(r, 1.0 / 3.0, -1.0 / 2.0));
     const double log1p_r = MUL_ADD(r2, q, r);
-    return MUL_ADD(e, FASTMATH_LN2, fastmath_log_centre[k] + log1p_r);
+    /* e ln 2 + ln c while the division runs, so that the chain after it ends in one addition */
+    return MUL_ADD(e, FASTMATH_LN2, fastmath_log_centre[k]) + log1p_r;
 }
 
 /* 1/k! for k = 0..15 (the exponential integrator's phi series, integrate.c) */
@@ -158,8 +160,8 @@ HOT_INLINE double fast_exp(double y)
 /* x^0.3435 = Re^0.687 of x = Re^2 (the Schiller-Naumann drag), for 0 <= x < 2^20, taken at
  * x + 2^-200 (one addition where a clamp is a compare and a blend: it leaves x above 2^-147 as
  * it is, and moves 1 + 0.15 Re^0.687 by less than 1e-21 below): c, the nearest to x of
- * the centres with 5 bits of mantissa (32 to a binade), is x's bits rounded; 1 + t = x (1/c)
- * with |t| <= 1/64 (fast_log's division), x^0.3435 = (1/c)^-0.3435 (1 + t)^0.3435, the first
+ * the centres with 5 bits of mantissa (32 to a binade), is x's bits rounded; t = (x - c)/c
+ * with |t| <= 1/64 (fast_log's division), x^0.3435 = c^0.3435 (1 + t)^0.3435, the first
  * read from a table by x's rounded bits (exponent and top mantissa bits at once), the second a
  * polynomial of degree 6 in t by Estrin's scheme (near-minimax: truncation below 1e-16). One
  * table read and one division (bench/results/engine_notes.md, "The advance on AVX2, third
@@ -172,7 +174,7 @@ HOT_INLINE double fast_drag_power(double x)
                        ((uint64_t)(1023 + FASTMATH_DRAG_LOWEST) << FASTMATH_DRAG_BITS);
     const double c =
         fastmath_bits_to_double(rounded & ~((1ull << (52 - FASTMATH_DRAG_BITS)) - 1));
-    const double t = MUL_ADD(x, 1.0 / c, -1.0);
+    const double t = (x - c) / c;
     const double *p = fastmath_drag_poly;
     const double t2 = t * t, t4 = t2 * t2;
     const double a0 = MUL_ADD(p[1], t, p[0]), a1 = MUL_ADD(p[3], t, p[2]);

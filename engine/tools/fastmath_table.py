@@ -4,8 +4,8 @@ fast_drag_power (fastmath.h):
 - ln c for the centres c = 1 + k/N, k = 0..N-1, N = 512, that fast_log rounds the mantissa of
   its argument to (c = 2 is the next binade's 1; fast_log_single needs no table);
 - 2^(j/64), j = 0..63, that fast_exp scales its polynomial by;
-- fast_drag_power's x^0.3435 at the centres 1 + k/32 of each binade 2^-200..2^20 (as (1/c)^-0.3435
-  of the rounded 1/c it divides out), and its polynomial in x/c - 1.
+- fast_drag_power's c^0.3435 at the centres c = 1 + k/32 of each binade 2^-200..2^20, and its
+  polynomial in x/c - 1.
 
     python3 engine/tools/fastmath_table.py h > engine/src/fastmath_table.h
     python3 engine/tools/fastmath_table.py c > engine/src/fastmath_table.c
@@ -15,13 +15,11 @@ the code) and the tables' declarations; the tables themselves (some 180 KB of so
 defined once in fastmath_table.c, so that the translation units that include fastmath.h (the
 advance is compiled once per vector extension) do not each parse them. They are const objects,
 so that the compiler knows no store in the force loop can change them (it then turns the loop
-into vector code). ln c is taken as -ln(1/c) of the
-rounded 1/c that fast_log divides out (1.0 / c, correctly rounded as here), so that
-m * (1/c) = 1 + r holds for the value fast_log takes; c = 1 gives 1/c = 1 and ln c = 0
-exactly, so that fast_log(1) = 0.
+into vector code). ln c and c^0.3435 are the doubles nearest to them: fast_log and
+fast_drag_power take r = (x - c)/c, one rounding of x/c - 1 (x - c is exact); c = 1 gives
+ln c = 0 exactly, so that fast_log(1) = 0.
 """
 
-import math
 import sys
 from decimal import Decimal, getcontext
 from fractions import Fraction
@@ -61,8 +59,8 @@ def define(line: str, where: str) -> None:
 def log_table(bits: int, where: str) -> None:
     """The defines and the array of the log table."""
     n = 1 << bits
-    inv = [1.0 / (1.0 + k / n) for k in range(n)]
-    logs = [-math.log(v) for v in inv]
+    getcontext().prec = 50
+    logs = [float(Decimal(1.0 + k / n).ln()) for k in range(n)]
     define(f"#define FASTMATH_LOG_BITS {bits}", where)
     define("#define FASTMATH_LOG_INTERVALS (1 << FASTMATH_LOG_BITS)", where)
     print_array("double", "fastmath_log_centre", "FASTMATH_LOG_INTERVALS", logs, "", where)
@@ -97,8 +95,8 @@ def drag_power_table(
 ) -> None:
     """x^p for x = c (1 + t), c the centre nearest to x of those with `bits` bits of mantissa
     (1 + k/2^bits, k = 0..2^bits-1, times 2^e for e = lowest..highest, and 2^(highest+1) where
-    the rounding carries), 1 + t = x RN(1/c) as fast_drag_power takes it: the table holds
-    RN(1/c)^-p, each the double nearest to it, and (1 + t)^p is a polynomial of the given
+    the rounding carries), t = RN((x - c)/c) as fast_drag_power takes it: the table holds
+    c^p, each the double nearest to it, and (1 + t)^p is a polynomial of the given
     degree, the interpolant at the Chebyshev nodes of |t| <= 2^-(bits+1) (within a small factor
     of the best one), in 50-digit arithmetic, its coefficients rounded to doubles."""
     getcontext().prec = 50
@@ -106,9 +104,9 @@ def drag_power_table(
     scale = []
     for e in range(lowest, highest + 2):
         for k in range(steps if e <= highest else 1):
-            inverse = Decimal(1.0 / (1.0 + k / steps)) / Decimal(2) ** e  # RN(1/c), exactly
-            scale.append(float(inverse ** (-p)))
-    half = Decimal(1) / (2 * steps) * Decimal("1.0001")  # |t|, and the rounding of 1/c
+            centre = Decimal(1.0 + k / steps) * Decimal(2) ** e  # exactly
+            scale.append(float(centre**p))
+    half = Decimal(1) / (2 * steps) * Decimal("1.0001")  # |t|, and its rounding
     nodes = degree + 1
     pi = Decimal("3.14159265358979323846264338327950288419716939937510")
     ts = [cos_decimal(pi * (2 * j + 1) / (2 * nodes)) for j in range(nodes)]
