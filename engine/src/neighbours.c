@@ -168,6 +168,7 @@ gaps(size_t n, const uint32_t *restrict owner, const uint32_t *restrict partner,
      const bool alike, const bool squared)
 {
     const double reach_alike = 2.0 * R[0];
+#pragma omp simd
     for (size_t p = 0; p < n; p++) {
         const uint32_t i = owner[p], j = partner[p];
         const double reach = alike ? reach_alike : R[i] + R[j];
