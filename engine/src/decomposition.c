@@ -121,6 +121,8 @@ static size_t *refresh_slot, n_refresh_left, n_refresh_right, refresh_capacity;
 static bool halo_whole;
 static bool refresh_in_flight;
 static size_t *share_counts; /* replicated mode: grains per rank */
+static unsigned char *halo_marks; /* decomp_halo_marks' room */
+static size_t halo_marks_capacity;
 
 void decomp_free(void)
 {
@@ -128,6 +130,8 @@ void decomp_free(void)
     free(halo_right);
     free(refresh_slot);
     free(share_counts);
+    free(halo_marks);
+    halo_marks = NULL, halo_marks_capacity = 0;
     Buffer *all[] = {&to_left, &to_right, &received, &state_send, &state_recv};
     for (size_t k = 0; k < sizeof all / sizeof all[0]; k++) free(all[k]->data), *all[k] = (Buffer){0};
 }
@@ -337,6 +341,18 @@ static size_t keep_listed(const Grains *g, const unsigned char *listed, size_t f
 static void keep_asked(size_t *list, const double *asked, size_t n)
 {
     for (size_t k = 0; k < n; k++) list[k] = list[(size_t)asked[k]];
+}
+
+unsigned char *decomp_halo_marks(const Grains *g)
+{
+    const size_t n = g->n > g->n_own ? g->n - g->n_own : 1;
+    if (n > halo_marks_capacity) {
+        free(halo_marks);
+        halo_marks_capacity = 2 * n;
+        halo_marks = malloc(halo_marks_capacity);
+        if (!halo_marks) die(EXIT_INTERNAL, "out of memory for the halo lists");
+    }
+    return halo_marks;
 }
 
 void decomp_trim_halo(const Grains *g, const unsigned char *listed)

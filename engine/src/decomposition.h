@@ -49,6 +49,8 @@ void decomp_refresh_halo_finish(Grains *g, bool keep);
  * halo slot n_own + k), the others keeping the exchange's state: a copy the list does not name
  * cannot touch an own grain before the next exchange. */
 void decomp_trim_halo(const Grains *g, const unsigned char *listed);
+/* Room for decomp_trim_halo's `listed`: one byte per halo copy of g, kept between calls. */
+unsigned char *decomp_halo_marks(const Grains *g);
 /* Gathers every rank's own grains to rank 0 into `all` (indexed by id; rank 0 only) and checks
  * that each id arrives exactly once. */
 void decomp_gather_grains(const Grains *g, Grains *all);

@@ -158,12 +158,21 @@ static void trim_halo(Run *r)
     const Collider *c = &r->collider;
     if (!r->domain || comm_size() == 1 || c->search != SEARCH_CELLS) return;
     double t0 = wall_now();
-    unsigned char *listed = malloc(g->n > g->n_own ? g->n - g->n_own : 1);
-    if (!listed) die(EXIT_INTERNAL, "out of memory for the halo lists");
+    unsigned char *listed = decomp_halo_marks(g);
     neighbours_mark_partners(&c->list, g->n_own, g->n, listed);
     decomp_trim_halo(g, listed);
-    free(listed);
     timer_add(T_TRANSFER, t0);
+}
+
+/* Builds the neighbour list of grains lo..hi-1 if it is due (timed as `phase`), and trims the
+ * halo after a build (timed as transfer). */
+static void prepare_list(Run *r, size_t lo, size_t hi, double x_lo, double x_hi, int phase)
+{
+    double t0 = wall_now();
+    const long builds = r->collider.list.rebuilds;
+    collider_prepare(&r->collider, &r->grains, lo, hi, x_lo, x_hi);
+    timer_add(phase, t0);
+    if (r->collider.list.rebuilds != builds) trim_halo(r);
 }
 
 /* The grains this rank advances, lo..hi-1: its own (domain), or its share (replicated). */
@@ -182,14 +191,9 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
     Grains *g = &r->grains;
     Collider *c = &r->collider;
     if (c->model != COLLIDE_NONE) {
+        prepare_list(r, lo, hi, x_lo, x_hi, T_COLLIDE);
         double t0 = wall_now();
-        const long builds = c->list.rebuilds;
-        collider_begin_step(c, g, lo, hi, x_lo, x_hi);
-        if (c->list.rebuilds != builds) { /* timed as transfer */
-            timer_add(T_COLLIDE, t0);
-            trim_halo(r);
-            t0 = wall_now();
-        }
+        collider_begin_step(c, g, lo, hi, x_lo, x_hi); /* the list is built */
         collide_step(c, g);
         collider_apply_kicks(c, g, lo, hi);
         timer_add(T_COLLIDE, t0);
@@ -215,12 +219,10 @@ int run_steps(Run *r)
     if (collide) { /* the setup: sorted grains and their list before step 1 */
         double t0 = wall_now();
         regroup(r);
+        timer_add(T_SETUP, t0);
         size_t lo, hi;
         advanced_range(r, &lo, &hi);
-        const long builds = r->collider.list.rebuilds;
-        collider_prepare(&r->collider, g, lo, hi, x_lo, x_hi);
-        timer_add(T_SETUP, t0);
-        if (r->collider.list.rebuilds != builds) trim_halo(r);
+        prepare_list(r, lo, hi, x_lo, x_hi, T_SETUP);
     }
     for (long step = 1; step <= r->steps; step++) {
         size_t lo, hi;
