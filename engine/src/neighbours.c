@@ -109,6 +109,13 @@ static void build_cells(NeighbourList *nl, const Grains *g, double x_lo, double 
     nl->stride[order[0]] = 1;
     nl->stride[order[1]] = nl->ncell[order[0]];
     nl->stride[order[2]] = nl->ncell[order[0]] * nl->ncell[order[1]];
+    nl->fast = order[0];
+    nl->mid = (nl->fast + 1) % 3, nl->slow = (nl->fast + 2) % 3;
+    for (int a = -1, r = 0, f = 0; a <= 1; a++)
+        for (int b = -1; b <= 1; b++, r++) {
+            nl->row_offset[r] = a * nl->stride[nl->slow] + b * nl->stride[nl->mid];
+            if (nl->row_offset[r] >= 0 && f < 5) nl->forward_offset[f++] = nl->row_offset[r];
+        }
     const long total = nl->ncell[0] * nl->ncell[1] * nl->ncell[2];
     nl->origin_x = x_lo;
     if ((size_t)total + 1 > nl->cells_capacity) {
@@ -278,43 +285,50 @@ append_candidates(NeighbourList *nl, size_t i, long p_begin, long p_end, size_t 
  * index skip_below are left out (-1: none). */
 /* The runs of the rows of cells around `centre` along the fast axis, each cut to the cells
  * from..to about its middle (-1..1 away from the fast axis' ends), in the order of the general
- * case of neighbour_runs. */
+ * case of neighbour_runs; with `forward`, only the rows that do not lie before the centre's
+ * (those the general case keeps when it skips the cells below the centre: with at least three
+ * cells along slow and mid, which these cases have, a row before it ends before it). */
 static inline __attribute__((always_inline)) int
 row_runs(const NeighbourList *nl, const uint32_t *start, long centre, long from, long to,
-         int slow, int mid, long skip_below, long begin[27], long end[27], size_t *grains)
+         bool forward, long begin[27], long end[27], size_t *grains)
 {
-    int runs = 0;
+    const long *offset = forward ? nl->forward_offset : nl->row_offset;
+    const int rows = forward ? 5 : 9;
     size_t held = 0;
-    for (long a = -1; a <= 1; a++)
-        for (long b = -1; b <= 1; b++) {
-            const long row = centre + a * nl->stride[slow] + b * nl->stride[mid];
-            if (row + to < skip_below) continue;
-            begin[runs] = start[row + from];
-            end[runs] = start[row + to + 1];
-            held += (size_t)(end[runs] - begin[runs]);
-            runs++;
-        }
+    for (int r = 0; r < rows; r++) {
+        const long row = centre + offset[r];
+        begin[r] = start[row + from];
+        end[r] = start[row + to + 1];
+        held += (size_t)(end[r] - begin[r]);
+    }
     *grains = held;
-    return runs;
+    return rows;
 }
 
+/* The runs of sorted[] (given by `start`, the first of each cell's grains in it: cell_start, or
+ * halo_start for halo_sorted[]) that hold the grains of the cells around cell `at` (itself
+ * included), begin[r] .. end[r] - 1; returns how many, and in *grains how many grains they
+ * hold (summed here as the runs are found: summed after, by a vector loop, the reads would
+ * wait on the stores just made). Along the axis that varies fastest, neighbouring cells are
+ * neighbours in memory, so each row of three is one run where the offsets do not wrap round.
+ * With `forward`, the cells before `at` (lower index) are left out. */
 static int neighbour_runs(const NeighbourList *nl, const uint32_t *start, const long at[3],
-                          long skip_below, long begin[27], long end[27], size_t *grains)
+                          bool forward, long begin[27], long end[27], size_t *grains)
 {
     const bool periodic[3] = {nl->periodic_x, true, false};
-    const int fast = nl->stride[0] == 1 ? 0 : nl->stride[1] == 1 ? 1 : 2;
-    const int mid = (fast + 1) % 3, slow = (fast + 2) % 3;
+    const int fast = nl->fast, mid = nl->mid, slow = nl->slow;
     /* no neighbour cell across a side: the runs without the offsets */
-    bool inside = true;
-    for (int k = 0; k < 3; k++) inside = inside && at[k] > 0 && at[k] < nl->ncell[k] - 1;
     const long centre = cell_index(nl, at[0], at[1], at[2]), last = nl->ncell[fast] - 1;
-    if (inside) return row_runs(nl, start, centre, -1, 1, slow, mid, skip_below, begin, end, grains);
+    const bool across_mid_slow = at[slow] > 0 && at[slow] < nl->ncell[slow] - 1 && at[mid] > 0 &&
+                                 at[mid] < nl->ncell[mid] - 1;
+    if (across_mid_slow && at[fast] > 0 && at[fast] < last)
+        return row_runs(nl, start, centre, -1, 1, forward, begin, end, grains);
     /* nor across one of the other two axes, at the fast axis' end where it is not periodic (the
      * bed and the lid, where grains gather): the rows cut there */
-    if (!periodic[fast] && at[slow] > 0 && at[slow] < nl->ncell[slow] - 1 && at[mid] > 0 &&
-        at[mid] < nl->ncell[mid] - 1)
-        return row_runs(nl, start, centre, at[fast] > 0 ? -1 : 0, at[fast] < last ? 1 : 0, slow,
-                        mid, skip_below, begin, end, grains);
+    if (!periodic[fast] && across_mid_slow)
+        return row_runs(nl, start, centre, at[fast] > 0 ? -1 : 0, at[fast] < last ? 1 : 0,
+                        forward, begin, end, grains);
+    const long skip_below = forward ? centre : -1;
     int runs = 0;
     size_t held = 0;
     long off[3][3];
@@ -484,19 +498,23 @@ void KERNEL_FN(neighbours_build)(NeighbourList *nl, const Grains *g, size_t lo, 
             cell_of_grain(nl, g, i, x_lo, at);
             const long cell = cell_index(nl, at[0], at[1], at[2]);
             if (cell != last_cell) { /* the grains of one cell share their runs */
-                runs = neighbour_runs(nl, nl->cell_start, at, skip_earlier ? cell : -1, begin, end,
-                                      &most);
+                runs = neighbour_runs(nl, nl->cell_start, at, skip_earlier, begin, end, &most);
                 if (own_in_order) {
                     halo_runs = 0, halo_most = 0;
                     if (halo_near(nl, at))
-                        halo_runs = neighbour_runs(nl, nl->halo_start, at, -1, halo_begin,
+                        halo_runs = neighbour_runs(nl, nl->halo_start, at, false, halo_begin,
                                                    halo_end, &halo_most);
                 }
                 last_cell = cell;
             }
             candidates_reserve(nl, q, most + halo_most + 2 * (size_t)(runs + halo_runs) * RUN_COPY);
-            for (int r = 0; r < runs; r++)
-                q = append_candidates(nl, i, begin[r], end[r], q, lo, ordered);
+            if (skip_earlier) /* the runs' grains after i alone (append_candidates with lo 0) */
+                for (int r = 0; r < runs; r++)
+                    q = append_run(nl, nl->sorted, i, begin[r] > (long)i + 1 ? begin[r] : (long)i + 1,
+                                   end[r], q, true);
+            else
+                for (int r = 0; r < runs; r++)
+                    q = append_candidates(nl, i, begin[r], end[r], q, lo, ordered);
             for (int r = 0; r < halo_runs; r++) /* every halo copy is after the own grains */
                 q = append_run(nl, nl->halo_sorted, i, halo_begin[r], halo_end[r], q, false);
         }

@@ -31,6 +31,11 @@ typedef struct NeighbourList {
      * slowest, so that neighbouring cells lie close together in memory; in a slab of domain
      * mode on several ranks x does, so that the grains the neighbours copy lie at the ends. */
     long ncell[3], stride[3];
+    int fast, mid, slow;       /* the axes: fast has stride 1; mid, slow the next two in turn */
+    /* the index offsets of the rows (along the fast axis) of the cells around a cell, by
+     * offset -1..1 along slow, then mid; and of those rows the ones that do not lie before the
+     * cell (offset >= 0), in the same order */
+    long row_offset[9], forward_offset[5];
     double origin_x, cells_per_length[3]; /* m; cells per metre along each axis */
     size_t cells_capacity, grains_capacity;
     uint32_t *cell_start;      /* 32 bits, like the list: the cells of a sparse scene outnumber
