@@ -88,7 +88,7 @@ typedef struct Scene {
     double collision_restitution;
     int collision_search;      /* enum CollisionSearch */
     double contact_stiffness;  /* N/m, soft contacts */
-    double collision_skin;     /* m: neighbour-list margin (0: 0.3 x the largest diameter) */
+    double collision_skin;     /* m: neighbour-list margin (0: 0.4 x the largest diameter) */
     double collision_friction; /* Coulomb mu between grains */
     double collision_tangential_restitution; /* Walton's beta0 (hard spheres) */
     double contact_tangential_stiffness; /* N/m, soft (0: 2/7 of contact_stiffness) */
