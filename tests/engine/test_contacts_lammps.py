@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from functools import cache
 from pathlib import Path
 
 import h5py
@@ -27,11 +28,14 @@ MASS = RHO * math.pi / 6 * D**3
 M_EFF = MASS / 2
 
 
-clipped_restitution = load_bench("pile").clipped_restitution
-
-ZETA = brentq(lambda z: clipped_restitution(z) - E, 1e-6, 5.0, xtol=1e-14)
-GAMMA_N = 2 * ZETA * math.sqrt(KN / M_EFF)  # LAMMPS' gamma_n (1/s): its dashpot is m_eff gamma_n
-GAMMA_T = 0.5 * GAMMA_N
+@cache
+def lammps_damping() -> tuple[float, float]:
+    """LAMMPS' gamma_n and gamma_t (1/s) for restitution E: its dashpot is m_eff gamma_n (worked
+    out when a test needs it, not at every worker's collection)."""
+    clipped = load_bench("pile").clipped_restitution
+    zeta = brentq(lambda z: clipped(z) - E, 1e-6, 5.0, xtol=1e-14)
+    gamma_n = 2 * zeta * math.sqrt(KN / M_EFF)
+    return gamma_n, 0.5 * gamma_n
 
 
 def lammps(tmp: Path, grains: list[dict], steps: int, mu: float) -> np.ndarray:
@@ -53,8 +57,9 @@ def lammps(tmp: Path, grains: list[dict], steps: int, mu: float) -> np.ndarray:
     for k, g in enumerate(grains, start=1):
         vx, vy, vz = g["velocity"]
         lines.append(f"set atom {k} vx {vx!r} vy {vy!r} vz {vz!r}")
+    gamma_n, gamma_t = lammps_damping()
     lines += [
-        f"pair_style gran/hooke/history {KN!r} {KT!r} {GAMMA_N!r} {GAMMA_T!r} {mu!r} 1 "
+        f"pair_style gran/hooke/history {KN!r} {KT!r} {gamma_n!r} {gamma_t!r} {mu!r} 1 "
         "limit_damping",
         "pair_coeff * *",
         "comm_modify vel yes",

@@ -121,7 +121,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
 @pytest.fixture(scope="session")
 def browser() -> Iterator[Browser]:
     if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs Debian's chromium-headless-shell")
+        pytest.fail(f"{CHROMIUM} is missing: `make setup` installs chromium-headless-shell")
     with sync_playwright() as p:
         b = p.chromium.launch(
             executable_path=CHROMIUM,

@@ -12,7 +12,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from matplotlib import image
+from PIL import Image
 
 from tests.server.conftest import Lab
 
@@ -104,8 +104,8 @@ def test_figures_have_title_labels_and_caption(
     # matplotlib keeps each text item's string in an SVG comment ahead of its glyphs
     for words in (title, xlabel, ylabel, "1 of 1 grain(s)", "51 frames"):
         assert words in text, words
-    png = image.imread(io.BytesIO(files[f"figures/{name}.png"]), format="png")
-    assert png.shape[0] > 300 and png.shape[1] > 500
+    with Image.open(io.BytesIO(files[f"figures/{name}.png"])) as png:
+        assert png.format == "PNG" and png.height > 300 and png.width > 500
 
 
 def test_exports_are_made_once(finished_run: tuple, files: dict[str, bytes]) -> None:
