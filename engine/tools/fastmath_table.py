@@ -21,6 +21,7 @@ ln c = 0 exactly, so that fast_log(1) = 0.
 """
 
 import sys
+from collections.abc import Callable
 from decimal import Decimal, getcontext
 from fractions import Fraction
 
@@ -34,19 +35,21 @@ DRAG_DEGREE = 6  # its polynomial in x / centre - 1
 
 
 def print_array(
-    ctype: str, name: str, size: str, values: list[float], literal: str, where: str
+    ctype: str, name: str, size: str, values: Callable[[], list[float]], literal: str, where: str
 ) -> None:
     """An array in the header ("h": its declaration), in the source ("c": its definition), or
-    ("inline") defined in the header itself, for a few constants the compiler should see."""
+    ("inline") defined in the header itself, for a few constants the compiler should see. The
+    values are worked out only where they are written (the header declares most of them)."""
     if where == "h":
         print(f"extern const {ctype} {name}[{size}];")
         return
+    numbers = values()
     if where == "inline":
         print(f"static const {ctype} {name}[{size}] __attribute__((unused)) = {{")
     else:
         print(f"const {ctype} {name}[{size}] = {{")
-    for k in range(0, len(values), 4):
-        print("    " + " ".join(f"{float.hex(v)}{literal}," for v in values[k : k + 4]))
+    for k in range(0, len(numbers), 4):
+        print("    " + " ".join(f"{float.hex(v)}{literal}," for v in numbers[k : k + 4]))
     print("};")
 
 
@@ -60,16 +63,22 @@ def log_table(bits: int, where: str) -> None:
     """The defines and the array of the log table."""
     n = 1 << bits
     getcontext().prec = 50
-    logs = [float(Decimal(1.0 + k / n).ln()) for k in range(n)]
     define(f"#define FASTMATH_LOG_BITS {bits}", where)
     define("#define FASTMATH_LOG_INTERVALS (1 << FASTMATH_LOG_BITS)", where)
+
+    def logs() -> list[float]:
+        return [float(Decimal(1.0 + k / n).ln()) for k in range(n)]
+
     print_array("double", "fastmath_log_centre", "FASTMATH_LOG_INTERVALS", logs, "", where)
 
 
 def exp_table(bits: int, where: str) -> None:
     """2^(j/2^bits) for j = 0..2^bits-1, each the double nearest to the exact value (summed in
     rational arithmetic; float() of a Fraction rounds correctly)."""
-    values = [float(exp2_fraction(Fraction(j, 1 << bits))) for j in range(1 << bits)]
+
+    def values() -> list[float]:
+        return [float(exp2_fraction(Fraction(j, 1 << bits))) for j in range(1 << bits)]
+
     define(f"#define FASTMATH_EXP_BITS {bits}", where)
     define("#define FASTMATH_EXP_STEPS (1 << FASTMATH_EXP_BITS)", where)
     print_array("double", "fastmath_exp2_step", "FASTMATH_EXP_STEPS", values, "", where)
@@ -101,11 +110,15 @@ def drag_power_table(
     of the best one), in 50-digit arithmetic, its coefficients rounded to doubles."""
     getcontext().prec = 50
     steps = 1 << bits
-    scale = []
-    for e in range(lowest, highest + 2):
-        for k in range(steps if e <= highest else 1):
-            centre = Decimal(1.0 + k / steps) * Decimal(2) ** e  # exactly
-            scale.append(float(centre**p))
+
+    def scale() -> list[float]:
+        centres = [
+            Decimal(1.0 + k / steps) * Decimal(2) ** e  # exactly
+            for e in range(lowest, highest + 2)
+            for k in range(steps if e <= highest else 1)
+        ]
+        return [float(c**p) for c in centres]
+
     half = Decimal(1) / (2 * steps) * Decimal("1.0001")  # |t|, and its rounding
     nodes = degree + 1
     pi = Decimal("3.14159265358979323846264338327950288419716939937510")
@@ -142,7 +155,12 @@ def drag_power_table(
     define(f"#define FASTMATH_DRAG_DEGREE {degree}", where)
     if where == "h":
         print_array(
-            "double", "fastmath_drag_poly", "FASTMATH_DRAG_DEGREE + 1", coefficients, "", "inline"
+            "double",
+            "fastmath_drag_poly",
+            "FASTMATH_DRAG_DEGREE + 1",
+            lambda: coefficients,
+            "",
+            "inline",
         )
 
 
