@@ -124,6 +124,18 @@ static size_t *share_counts; /* replicated mode: grains per rank */
 static unsigned char *halo_marks; /* decomp_halo_marks' room */
 static size_t halo_marks_capacity;
 
+/* p, or a new array of at least n items of `size` bytes in its place (its contents not kept)
+ * when *capacity holds fewer. */
+static void *room_for(void *p, size_t *capacity, size_t n, size_t size)
+{
+    if (n <= *capacity) return p;
+    free(p);
+    *capacity = 2 * n;
+    p = malloc(*capacity * size);
+    if (!p) die(EXIT_INTERNAL, "out of memory for the halo lists");
+    return p;
+}
+
 void decomp_free(void)
 {
     free(halo_left);
@@ -131,6 +143,7 @@ void decomp_free(void)
     free(refresh_slot);
     free(share_counts);
     free(halo_marks);
+    refresh_slot = NULL, refresh_capacity = 0;
     halo_marks = NULL, halo_marks_capacity = 0;
     Buffer *all[] = {&to_left, &to_right, &received, &state_send, &state_recv};
     for (size_t k = 0; k < sizeof all / sizeof all[0]; k++) free(all[k]->data), *all[k] = (Buffer){0};
@@ -312,12 +325,7 @@ void decomp_exchange_halo(Grains *g, const Slab *slab)
     size_t copies = halo_from_left + halo_from_right;
     grains_reserve(g, g->n_own + copies);
     for (size_t k = 0; k < copies; k++) unpack(g, g->n++, GF_HALO, received.data + per * k);
-    if (copies > refresh_capacity) {
-        free(refresh_slot);
-        refresh_capacity = 2 * copies;
-        refresh_slot = malloc(refresh_capacity * sizeof *refresh_slot);
-        if (!refresh_slot) die(EXIT_INTERNAL, "out of memory for the halo lists");
-    }
+    refresh_slot = room_for(refresh_slot, &refresh_capacity, copies, sizeof *refresh_slot);
     for (size_t k = 0; k < copies; k++) refresh_slot[k] = g->n_own + k;
     n_refresh_left = halo_from_left, n_refresh_right = halo_from_right;
     halo_whole = true;
@@ -346,12 +354,7 @@ static void keep_asked(size_t *list, const double *asked, size_t n)
 unsigned char *decomp_halo_marks(const Grains *g)
 {
     const size_t n = g->n > g->n_own ? g->n - g->n_own : 1;
-    if (n > halo_marks_capacity) {
-        free(halo_marks);
-        halo_marks_capacity = 2 * n;
-        halo_marks = malloc(halo_marks_capacity);
-        if (!halo_marks) die(EXIT_INTERNAL, "out of memory for the halo lists");
-    }
+    halo_marks = room_for(halo_marks, &halo_marks_capacity, n, 1);
     return halo_marks;
 }
 
