@@ -166,21 +166,6 @@ static inline void bed_lattice_contact(double x[3], double v[3], double w[3], do
                               e, f, lever);
 }
 
-/* Whether a grain at (x, y, z) may touch the lattice: whether it is within reach of the bed
- * grain nearest to it along the bed (every other one is farther along the bed, at the same
- * height difference). Branch-free, for the advance's vector pass, which hands only the grains
- * it flags to bed_lattice_contact. The lattice is found with the inverse spacings (a product,
- * not a quotient); the margin covers their rounding, so that no grain that touches is missed. */
-static inline int bed_lattice_near(double x, double y, double z, double radius, double bed_d,
-                                   double spacing_x, double spacing_y, double per_x, double per_y)
-{
-    const double bed_r = 0.5 * bed_d, reach = radius + bed_r;
-    const double nx = x - (floor(x * per_x) + 0.5) * spacing_x;
-    const double ny = y - (floor(y * per_y) + 0.5) * spacing_y;
-    const double nz = z - bed_r;
-    return nx * nx + ny * ny + nz * nz < reach * reach * (1.0 + 1e-9);
-}
-
 /* The random rough bed: fixed grains of several sizes placed at random (scene.c builds it),
  * over a patch that repeats along x and y (a whole number of patches across the box), filed in
  * a 2-D grid of cells over the patch (the grains of cell c are first[c] .. first[c + 1] - 1). A

@@ -629,15 +629,13 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const Grains local_grains = *grains, *g = &local_grains;
     double *restrict X = g->x, *restrict Y = g->y, *restrict Z = g->z;
     double *restrict VX = g->vx, *restrict VY = g->vy, *restrict VZ = g->vz;
-    /* grains whose bottom is below the floor (a flat bed, and under a bed's grains), or below
-     * the crest of a random bed, may touch the bed; on the lattice, grains within reach of the
-     * nearest lattice grain */
-    const double bed_top = st->bed_kind == BED_NONE    ? -INFINITY
-                           : st->bed_kind == BED_ROUGH ? st->rough_bed.crest
-                                                       : 0.0;
-    const bool lattice = st->bed_kind == BED_LATTICE;
-    const double bed_d = st->bed_grain_diameter, sx = st->bed_spacing_x, sy = st->bed_spacing_y;
-    const double per_x = 1.0 / sx, per_y = 1.0 / sy; /* bed grains per metre */
+    /* grains whose bottom is below the floor (a flat bed), or below the crest of a bed's
+     * grains (the lattice's tops, a random bed's highest top), may touch the bed: one
+     * comparison in the vector pass, the corrections test the bed grains themselves */
+    const double bed_top = st->bed_kind == BED_NONE      ? -INFINITY
+                           : st->bed_kind == BED_ROUGH   ? st->rough_bed.crest
+                           : st->bed_kind == BED_LATTICE ? st->bed_grain_diameter
+                                                         : 0.0;
     const double top = st->top, lx = st->wrap_x ? st->length_x : INFINITY, ly = st->length_y;
     const double left = st->wrap_x ? 0.0 : -INFINITY;
     Block block, *b = &block; /* local, so the compiler sees that its stores touch no table */
@@ -676,6 +674,7 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     /* read once: the compiler cannot tell that the stores below leave the radii alone */
     const double radius_alike = g->radius[0];
     Extremes e = {0, 0, velocity_key(-INFINITY), velocity_key(INFINITY)};
+    int64_t any_flagged = 0; /* most blocks have none: their corrections' scan is skipped */
     const double drift_x = st->drift_x;
 #pragma GCC ivdep
     for (size_t j = 0; j < n; j++) {
@@ -708,21 +707,14 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         room = fmin_fast(room, fmin_fast(x[0] - left, lx - x[0]));
         room = fmin_fast(room, fmin_fast(x[1], ly - x[1]));
         b->flagged[j] = room <= 0.0;
-    }
-    if (lattice) { /* a pass of its own, so that the other beds pay nothing for it */
-        const double *px = in_place ? X + lo : b->x, *py = in_place ? Y + lo : b->y;
-        const double *pz = in_place ? Z + lo : b->z;
-        for (size_t j = 0; j < n; j++) {
-            const double r = alike ? radius_alike : g->radius[lo + j];
-            b->flagged[j] |= bed_lattice_near(px[j], py[j], pz[j], r, bed_d, sx, sy, per_x, per_y);
-        }
+        any_flagged |= b->flagged[j];
     }
     if (!in_place) {
         const size_t bytes = n * sizeof(double);
         memcpy(X + lo, b->x, bytes), memcpy(Y + lo, b->y, bytes), memcpy(Z + lo, b->z, bytes);
         memcpy(VX + lo, b->vx, bytes), memcpy(VY + lo, b->vy, bytes), memcpy(VZ + lo, b->vz, bytes);
     }
-    correct_block(stepper, grains, lo, hi, b, &e);
+    if (any_flagged) correct_block(stepper, grains, lo, hi, b, &e);
     return block_result(stepper, grains, lo, hi, e);
 }
 
