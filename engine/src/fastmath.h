@@ -165,8 +165,11 @@ HOT_INLINE double fast_exp(double y)
  * read from a table by x's rounded bits (exponent and top mantissa bits at once), the second a
  * polynomial of degree 6 in t by Estrin's scheme (near-minimax: truncation below 1e-16). One
  * table read and one division (bench/results/engine_notes.md, "The advance on AVX2, third
- * pass").                                                            error ~2e-15 relative */
-HOT_INLINE double fast_drag_power(double x)
+ * pass").                                                            error ~2e-15 relative
+ * Given as a x^0.3435 + b (the drag's rate is stokes + 0.15 stokes Re^0.687): a c^0.3435 is
+ * taken while the division runs, so that after the polynomial the chain is one fused
+ * multiply-add. */
+HOT_INLINE double fast_drag_power_affine(double x, double a, double b)
 {
     x = blend(x < 0x1p20, x + 0x1p-200, 0x1.fffffffffffffp19);
     const uint64_t rounded = fastmath_double_to_bits(x) + (1ull << (51 - FASTMATH_DRAG_BITS));
@@ -180,7 +183,12 @@ HOT_INLINE double fast_drag_power(double x)
     const double a0 = MUL_ADD(p[1], t, p[0]), a1 = MUL_ADD(p[3], t, p[2]);
     const double a2 = MUL_ADD(p[5], t, p[4]);
     const double q = MUL_ADD(MUL_ADD(p[6], t2, a2), t4, MUL_ADD(a1, t2, a0));
-    return fastmath_drag_scale[k] * q;
+    return MUL_ADD(a * fastmath_drag_scale[k], q, b);
+}
+
+HOT_INLINE double fast_drag_power(double x)
+{
+    return fast_drag_power_affine(x, 1.0, 0.0);
 }
 
 /* The same in single precision (forces.precision=single), with the terms a single needs:
@@ -226,6 +234,12 @@ HOT_INLINE float fast_exp_single(float y)
 HOT_INLINE float fast_drag_power_single(float x)
 {
     return fast_exp_single(0.3435f * fast_log_single(blend_single(x >= FLT_MIN, x, FLT_MIN)));
+}
+
+/* a x^0.3435 + b in single, as the double version is called */
+HOT_INLINE float fast_drag_power_affine_single(float x, float a, float b)
+{
+    return MUL_ADD_SINGLE(a, fast_drag_power_single(x), b);
 }
 
 HOT_INLINE double fast_power(double x, double p)

@@ -55,7 +55,7 @@ HOT_INLINE int REAL_NAME(drag_viscous)(REAL re2)
 HOT_INLINE REAL REAL_NAME(drag_rate_viscous)(REAL stokes_rate, REAL re_per_speed, REAL speed2)
 {
     const REAL re2 = re_per_speed * re_per_speed * speed2;
-    return stokes_rate * (REAL_OF(1.0) + REAL_OF(0.15) * REAL_NAME(fast_drag_power)(re2));
+    return REAL_NAME(fast_drag_power_affine)(re2, REAL_OF(0.15) * stokes_rate, stokes_rate);
 }
 
 HOT_INLINE REAL REAL_NAME(drag_rate_newton)(REAL quad_rate, REAL speed2)
