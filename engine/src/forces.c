@@ -46,17 +46,6 @@ void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi)
     }
 }
 
-void forces_spin_decay(const Physics *ph, Grains *g, size_t lo, size_t hi, double dt)
-{
-    for (size_t i = lo; i < hi; i++) {
-        const size_t c = i & g->constants_mask;
-        const double keep = exp(-g->spin_rate[c] * dt);
-        const double turning = fluid_rotation(fluid_sample(ph, ph->law, g, c, g->z[i]), g->radius[c]);
-        g->wx[i] *= keep, g->wz[i] *= keep;
-        g->wy[i] = turning + (g->wy[i] - turning) * keep;
-    }
-}
-
 double drag_factor(const Scene *s, double d, double rel_speed)
 {
     return drag_rate(s->drag, s->drag_coefficient, 3.0 * M_PI * s->viscosity * d,

@@ -38,6 +38,11 @@ static const ForceLaw sediment_law __attribute__((unused)) = {PROFILE_LOG, DRAG_
                                                               true, false, false, false, false};
 static const ForceLaw sediment_law_single __attribute__((unused)) = {
     PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, false, false, true, false};
+/* The same with the Magnus force (the saltation that bench/saltation.py validates), which has
+ * compiled copies too, in double, for grains that each carry their own spin and constants.
+ * spin_decay is read at run time (the advance's last pass). */
+static const ForceLaw sediment_magnus_law __attribute__((unused)) = {
+    PROFILE_LOG, DRAG_SCHILLER_NAUMANN, true, true, true, false, false};
 
 /* Whether the law gives a grain an acceleration along x or y besides the drag (else those
  * parts are 0: forces_of_grains leaves their arrays alone) */
@@ -59,6 +64,13 @@ static inline bool is_sediment_law(const ForceLaw *law)
            law->slope == sediment_law.slope;
 }
 
+static inline bool is_sediment_magnus_law(const ForceLaw *law)
+{
+    return law->profile == sediment_magnus_law.profile && law->drag == sediment_magnus_law.drag &&
+           law->lift == sediment_magnus_law.lift && law->magnus == sediment_magnus_law.magnus &&
+           law->slope == sediment_magnus_law.slope;
+}
+
 typedef struct Physics {
     Fluid fluid;
     ForceLaw law;
@@ -77,10 +89,6 @@ typedef struct ForceCounters {
 void physics_init(Physics *ph, const Scene *s);
 /* Derives the force constants of grains lo..hi-1 from their diameter and density. */
 void forces_grain_constants(const Scene *s, Grains *g, size_t lo, size_t hi);
-/* The fluid's viscous torque -pi mu d^3 (omega - omega_f) on grains lo..hi-1 over a step dt:
- * each grain's spin relative to the flow's own rotation omega_f (fluid_rotation, about y, at the
- * grain's height) multiplied by exp(-rate dt) (forces.spin_decay with the Magnus force). */
-void forces_spin_decay(const Physics *ph, Grains *g, size_t lo, size_t hi, double dt);
 /* Drag force per relative speed, k = F/|u| (N s/m), for a grain of diameter d at speed |u|. */
 double drag_factor(const Scene *s, double d, double rel_speed);
 
@@ -108,6 +116,21 @@ double drag_response_time(const Scene *s, double d, double rho, double speed);
 #undef REAL
 #undef REAL_BITS
 #undef REAL_NAME
+
+/* The fluid's viscous torque -pi mu d^3 (omega - omega_f) on a grain (spin relaxation rate
+ * spin_rate, 1/s; radius, m; at height z) over a step dt: its spin w relative to the flow's own
+ * rotation omega_f (fluid_rotation, about y, at its height) multiplied by exp(-spin_rate dt)
+ * (forces.spin_decay with the Magnus force; the advance's last pass, integrate.c). */
+HOT_INLINE void spin_relax(const Physics *ph, const ForceLaw law, double spin_rate, double radius,
+                           double z, double dt, double w[3])
+{
+    const double keep = fast_exp(-spin_rate * dt);
+    FluidSample u = {0.0, 0.0, 0.0};
+    fluid_sample_edges(ph, law, radius, z, &u);
+    const double turning = fluid_rotation(u, radius);
+    w[0] *= keep, w[2] *= keep;
+    w[1] = turning + (w[1] - turning) * keep;
+}
 
 /* The whole evaluator in the law's precision: acceleration parts of a grain at height z with
  * velocity (vx, vy, vz). */

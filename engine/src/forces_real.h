@@ -90,6 +90,14 @@ typedef struct REAL_NAME(Accel) {
     REAL ax, ay, az;        /* all other accelerations, m/s^2 */
 } REAL_NAME(Accel);
 
+/* The flow at the top and the bottom of a grain of radius `radius` at height z, into u. */
+HOT_INLINE void REAL_NAME(fluid_sample_edges)(const Physics *ph, const ForceLaw law, REAL radius,
+                                              REAL z, REAL_NAME(FluidSample) *u)
+{
+    u->top = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z + radius);
+    u->bottom = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z - radius);
+}
+
 /* The evaluator in two halves, so that a loop over grains can take the flow of all of them first
  * and the forces after (two smaller loops make better vector code than one large one):
  * fluid_sample reads the flow at height z, forces_from_sample gives the acceleration parts of a
@@ -100,11 +108,7 @@ HOT_INLINE REAL_NAME(FluidSample) REAL_NAME(fluid_sample)(const Physics *ph, con
     REAL_NAME(FluidSample) u = {REAL_OF(0.0), REAL_OF(0.0), REAL_OF(0.0)};
     if (law.profile == PROFILE_STILL) return u;
     u.centre = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z);
-    if (law.lift || law.magnus) {
-        const REAL radius = REAL_OF(g->radius[c]);
-        u.top = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z + radius);
-        u.bottom = REAL_NAME(fluid_u)(&ph->fluid, law.profile, z - radius);
-    }
+    if (law.lift || law.magnus) REAL_NAME(fluid_sample_edges)(ph, law, REAL_OF(g->radius[c]), z, &u);
     return u;
 }
 

@@ -618,6 +618,22 @@ static void block_turbulence_add(BlockAccel *a, const Block *b, size_t n, const 
     }
 }
 
+/* The fluid's torque on the n grains of a block over a step dt (spin_relax): their spins
+ * (wx, wy, wz)[j] at heights z[j], their constants in spin_rate[j] and radius[j] (in [0] for
+ * alike grains). */
+HOT_INLINE void block_spin_relax(const Physics *ph, const ForceLaw law, size_t n, const bool alike,
+                                 const double *restrict spin_rate, const double *restrict radius,
+                                 const double *restrict z, double dt, double *restrict wx,
+                                 double *restrict wy, double *restrict wz)
+{
+    for (size_t j = 0; j < n; j++) {
+        const size_t c = alike ? 0 : j;
+        double w[3] = {wx[j], wy[j], wz[j]};
+        spin_relax(ph, law, spin_rate[c], radius[c], z[j], dt, w);
+        wx[j] = w[0], wy[j] = w[1], wz[j] = w[2];
+    }
+}
+
 /* Advances grains lo..hi-1 (at most BLOCK of them): the flow, the forces, the integrator, the
  * corrections. */
 HOT_INLINE AdvanceResult
@@ -715,6 +731,10 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
         memcpy(VX + lo, b->vx, bytes), memcpy(VY + lo, b->vy, bytes), memcpy(VZ + lo, b->vz, bytes);
     }
     if (any_flagged) correct_block(stepper, grains, lo, hi, b, &e);
+    if (law.magnus && st->physics.law.spin_decay) /* the fluid's torque, at the new heights */
+        block_spin_relax(&st->physics, law, n, alike, g->spin_rate + (alike ? 0 : lo),
+                         g->radius + (alike ? 0 : lo), Z + lo, st->dt, g->wx + lo, g->wy + lo,
+                         g->wz + lo);
     return block_result(stepper, grains, lo, hi, e);
 }
 
@@ -730,7 +750,7 @@ static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t
 #ifndef SEDSIM_ANY_KERNEL_ONLY
 /* The sediment scene (log-law flow, Schiller-Naumann drag, shear lift, no Magnus force), one
  * kernel per integrator, per grain population (alike grains read their constants once) and per
- * precision. */
+ * precision; and with the Magnus force, whose grains each have their own constants. */
 #define SEDIMENT_KERNEL(name, integrator, alike, law)                                            \
     static AdvanceResult name(const Stepper *st, Grains *g, size_t lo, size_t hi)                \
     {                                                                                            \
@@ -740,7 +760,8 @@ static AdvanceResult advance_any(const Stepper *st, Grains *g, size_t lo, size_t
     SEDIMENT_KERNEL(sediment_##tag##_alike, integrator, true, sediment_law)                      \
     SEDIMENT_KERNEL(sediment_##tag##_mixed, integrator, false, sediment_law)                     \
     SEDIMENT_KERNEL(sediment_##tag##_alike_single, integrator, true, sediment_law_single)        \
-    SEDIMENT_KERNEL(sediment_##tag##_mixed_single, integrator, false, sediment_law_single)
+    SEDIMENT_KERNEL(sediment_##tag##_mixed_single, integrator, false, sediment_law_single)       \
+    SEDIMENT_KERNEL(magnus_##tag, integrator, false, sediment_magnus_law)
 SEDIMENT_KERNELS(INT_EULER, euler)
 SEDIMENT_KERNELS(INT_NSV, nsv)
 SEDIMENT_KERNELS(INT_VERLET, verlet)
@@ -754,14 +775,21 @@ SEDIMENT_KERNELS(INT_EXPONENTIAL, exponential)
 static const AdvanceBlock sediment_kernels[5][2][2] = {
     SEDIMENT_ROW(euler), SEDIMENT_ROW(nsv), SEDIMENT_ROW(verlet), SEDIMENT_ROW(rk4),
     SEDIMENT_ROW(exponential)};
+/* [integrator], in double (the Magnus force in single goes through advance_any: each kernel
+ * adds to the build's longest compile) */
+static const AdvanceBlock magnus_kernels[5] = {magnus_euler, magnus_nsv, magnus_verlet, magnus_rk4,
+                                               magnus_exponential};
 
 static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
 {
     const ForceLaw *law = &st->physics.law;
-    if (!is_sediment_law(law) || st->turbulence.on || st->integrator < INT_EULER ||
-        st->integrator > INT_EXPONENTIAL)
+    if (st->turbulence.on || st->integrator < INT_EULER || st->integrator > INT_EXPONENTIAL)
         return advance_any;
-    return sediment_kernels[st->integrator][g->constants_mask != 0][law->single];
+    if (is_sediment_law(law))
+        return sediment_kernels[st->integrator][g->constants_mask != 0][law->single];
+    if (is_sediment_magnus_law(law) && !law->single && g->constants_mask != 0)
+        return magnus_kernels[st->integrator];
+    return advance_any;
 }
 #else
 /* The sanitizer's build (engine/Makefile): every scene through advance_any, the same

@@ -205,8 +205,6 @@ static AdvanceResult collide_and_advance(Run *r, size_t lo, size_t hi, double x_
     }
     double t0 = wall_now();
     AdvanceResult res = advance_grains(&r->stepper, g, lo, hi);
-    const ForceLaw *law = &r->stepper.physics.law;
-    if (law->magnus && law->spin_decay) forces_spin_decay(&r->stepper.physics, g, lo, hi, r->stepper.dt);
     timer_add(T_ADVANCE, t0);
     return res;
 }

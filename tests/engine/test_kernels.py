@@ -62,26 +62,34 @@ MIXED = (
 )
 
 
+# the saltation's forces (bench/saltation.py), whose kernels are compiled too: every grain
+# spins (bed friction) and carries its own constants
+MAGNUS = ("forces.magnus=true", "forces.added_mass=true", "bed.friction=0.5")
+
+
+@pytest.mark.parametrize("forces", ["lesson", "magnus"])
 @pytest.mark.parametrize("precision", ["double", "single"])
 @pytest.mark.parametrize("integrator", ["nsv", "exponential", "rk4"])
 def test_every_kernel_variant_gives_the_generic_trajectories(
-    sedsim, monkeypatch, precision: str, integrator: str
+    sedsim, monkeypatch, precision: str, integrator: str, forces: str
 ) -> None:
     """Each variant the CPU runs (x86-64-v3, v4) against the generic kernels, as picked with
     SEDSIM_KERNELS: the same trajectories but for rounding (fused multiply-adds)."""
     variants, chosen = kernel_variants()
     assert chosen in variants and "generic" in variants
+    extra = MAGNUS if forces == "magnus" else ()
     runs = {}
     for variant in variants:
         monkeypatch.setenv("SEDSIM_KERNELS", variant)
-        r = sedsim(*MIXED, f"forces.precision={precision}", f"time.integrator={integrator}")
+        r = sedsim(*MIXED, *extra, f"forces.precision={precision}", f"time.integrator={integrator}")
         assert r.returncode == 0, r.stderr
         assert r.timing()["kernels"] == variant
-        runs[variant] = r.frames()
+        runs[variant] = {**r.frames(), "spin": r.spins()} if extra else r.frames()
     base = runs["generic"]
     scale = {"double": 1e-9, "single": 1e-5}[precision]
+    keys = ("position", "velocity") + (("spin",) if extra else ())
     for variant, fr in runs.items():
-        for key in ("position", "velocity"):
+        for key in keys:
             err = np.abs(fr[key] - base[key]).max()
             assert err <= scale * np.abs(base[key]).max(), (variant, key, err)
 
