@@ -33,12 +33,13 @@ static void move_memory(ContactMemory *into, ContactMemory *from)
     }
 }
 
-/* Room for the contact memory of n grains. It is large (640 bytes a grain) and read at a few
- * grains a step, scattered: in huge pages, where the system gives them on request, each read
- * is one cache miss, not a cache miss and a page-table walk. */
-static ContactMemory *memory_alloc(size_t n)
+/* Room of `bytes`, in 2 MiB pages where it spans one or more and the system gives them on
+ * request (else the usual pages): the grains' fields, streamed through every step, and the
+ * contact memory (640 bytes a grain, read at a few grains a step, scattered) then cost one
+ * page-table walk per 2 MiB, not per 4 KiB. Freed with free(). */
+static void *huge_alloc(size_t bytes)
 {
-    const size_t huge = (size_t)2 << 20, bytes = n * CONTACT_MEMORY * sizeof(ContactMemory);
+    const size_t huge = (size_t)2 << 20;
     if (bytes < huge) return malloc(bytes);
     const size_t pages = (bytes + huge - 1) / huge * huge;
     void *p = NULL;
@@ -47,6 +48,11 @@ static ContactMemory *memory_alloc(size_t n)
     madvise(p, pages, MADV_HUGEPAGE); /* a hint: where refused, the pages are the usual ones */
 #endif
     return p;
+}
+
+static ContactMemory *memory_alloc(size_t n)
+{
+    return huge_alloc(n * CONTACT_MEMORY * sizeof(ContactMemory));
 }
 
 void grains_enable_memory(Grains *g)
@@ -65,6 +71,8 @@ void grains_forget_contacts(Grains *g, size_t from, size_t to)
 void grains_reserve(Grains *g, size_t capacity)
 {
     if (capacity <= g->capacity) return;
+    /* a quarter more than asked once there are grains: each growth copies every field */
+    if (g->capacity) capacity += capacity / 4;
     free(g->field_spare); /* made again at the next reorder, at the new size */
     g->field_spare = NULL;
     if (g->memory) {
@@ -79,9 +87,12 @@ void grains_reserve(Grains *g, size_t capacity)
     }
     Field fields[] = FIELDS_OF_G;
     for (size_t k = 0; k < sizeof fields / sizeof fields[0]; k++) {
-        void *p = realloc(*fields[k].ptr, capacity * fields[k].size);
+        char *p = huge_alloc(capacity * fields[k].size);
         if (!p) die(EXIT_INTERNAL, "out of memory for %zu grains", capacity);
-        memset((char *)p + g->capacity * fields[k].size, 0, (capacity - g->capacity) * fields[k].size);
+        const size_t kept = g->capacity * fields[k].size;
+        if (kept) memcpy(p, *fields[k].ptr, kept);
+        memset(p + kept, 0, capacity * fields[k].size - kept);
+        free(*fields[k].ptr);
         *fields[k].ptr = p;
     }
     g->capacity = capacity;
@@ -133,7 +144,7 @@ void grains_free(Grains *g)
 void grains_reorder(Grains *g, const size_t *order, size_t n)
 {
     size_t n_own = g->n_own;
-    if (!g->field_spare) g->field_spare = malloc(g->capacity * sizeof(uint64_t));
+    if (!g->field_spare) g->field_spare = huge_alloc(g->capacity * sizeof(uint64_t));
     if (!g->field_spare) die(EXIT_INTERNAL, "out of memory reordering %zu grains", n_own);
     bool all_own = n == n_own; /* the regroup's order: the own grains alone */
     for (size_t q = 0; q < n && all_own; q++) all_own = order[q] < n_own;
