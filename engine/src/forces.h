@@ -55,20 +55,23 @@ HOT_INLINE bool law_has_ay(const ForceLaw law)
     return law.magnus;
 }
 
-/* Whether a scene's law is the sediment law, in either precision (spin decay only matters with
- * the Magnus force). */
+/* Whether a scene's law has the switches of a compiled law, in either precision (spin decay is
+ * read at run time) */
+static inline bool law_switches_are(const ForceLaw *law, const ForceLaw *compiled)
+{
+    return law->profile == compiled->profile && law->drag == compiled->drag &&
+           law->lift == compiled->lift && law->magnus == compiled->magnus &&
+           law->slope == compiled->slope;
+}
+
 static inline bool is_sediment_law(const ForceLaw *law)
 {
-    return law->profile == sediment_law.profile && law->drag == sediment_law.drag &&
-           law->lift == sediment_law.lift && law->magnus == sediment_law.magnus &&
-           law->slope == sediment_law.slope;
+    return law_switches_are(law, &sediment_law);
 }
 
 static inline bool is_sediment_magnus_law(const ForceLaw *law)
 {
-    return law->profile == sediment_magnus_law.profile && law->drag == sediment_magnus_law.drag &&
-           law->lift == sediment_magnus_law.lift && law->magnus == sediment_magnus_law.magnus &&
-           law->slope == sediment_magnus_law.slope;
+    return law_switches_are(law, &sediment_magnus_law);
 }
 
 typedef struct Physics {
