@@ -46,7 +46,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import MPI_ROOT_ENV, RESULTS, ROOT, SEDSIM, render  # noqa: E402
-from reference_saltation import KAPPA  # noqa: E402
+from reference_saltation import SaltationScene  # noqa: E402
 
 # 0.5 mm quartz in water at 20 C (physics.md), as the engine's default scene
 D = 5e-4
@@ -205,8 +205,10 @@ def measure(stage: float, duration: float, outdir: Path, *extra: str) -> Hops:
     flying = sum(time[h[1]] - time[h[0]] for h in hops) / (time[-1] - time[0])
     late = time.searchsorted(0.9 * duration)
     fluid = scene["fluid"]
-    z0 = fluid["roughness"] / 30.0
-    flow = ustar / KAPPA * np.log(np.maximum(pos[:, 2], z0) / z0)
+    log_law = SaltationScene(
+        shear_velocity=ustar, roughness=fluid["roughness"], depth=fluid["depth"]
+    )
+    flow = np.vectorize(log_law.flow)(pos[:, 2])
     slip = np.hypot(flow - vel[:, 0], np.hypot(vel[:, 1], vel[:, 2]))
     return Hops(
         stage,
