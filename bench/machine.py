@@ -10,6 +10,7 @@ import os
 import platform
 import re
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 from common import SEDSIM
@@ -45,20 +46,51 @@ def vector_extensions() -> list[str]:
     return [f for f in VECTOR_FLAGS if f in flags]
 
 
-def engine_target() -> str:
-    """The engine's build: its kernel variants and the one it runs here (`sedsim --version`)."""
-    sedsim = SEDSIM
+@dataclass
+class EngineKernels:
+    """The engine's kernel variants, from `sedsim --version`."""
+
+    built: str  # as the engine lists them: "generic, x86-64-v3, x86-64-v4 (not on this CPU)"
+    runs_here: list[str]  # the names of those this CPU runs
+    chosen: str  # the one a run picks here (SEDSIM_KERNELS unset)
+    generic_target: str  # what the generic ones are built for: "x86-64-v2" by default
+
+    def target_of(self, variant: str) -> str:
+        """The instruction set a variant is built for (the generic's is the build's)."""
+        return self.generic_target if variant == "generic" else variant
+
+
+def engine_kernels() -> EngineKernels | None:
+    """The engine's kernel variants, or None when it is not built or names none."""
     try:
         done = subprocess.run(
-            [str(sedsim), "--version"], capture_output=True, text=True, timeout=60
+            [str(SEDSIM), "--version"], capture_output=True, text=True, timeout=60
         )
     except OSError:
-        return "an engine not built yet"
-    line = next((x for x in done.stdout.splitlines() if x.startswith("kernels: ")), "")
+        return None
+    lines = done.stdout.splitlines()
+    line = next((x for x in lines if x.startswith("kernels: ")), "")
     if not line:
+        return None
+    built, _, chosen = line.removeprefix("kernels: ").partition("; this run would use ")
+    runs_here = [v for v in built.split(", ") if "not on this CPU" not in v]
+    generic = next((x for x in lines if x.startswith("generic kernels: ")), "")
+    return EngineKernels(
+        built, runs_here, chosen, generic.removeprefix("generic kernels: ") or "unknown"
+    )
+
+
+def engine_target() -> str:
+    """The engine's build: its kernel variants and the one it runs here (`sedsim --version`)."""
+    if not SEDSIM.exists():
+        return "an engine not built yet"
+    kernels = engine_kernels()
+    if kernels is None:
         return "an engine that names no kernels"
-    built, _, used = line.removeprefix("kernels: ").partition("; this run would use ")
-    return f"the engine's kernels {built}, running {used}"
+    return (
+        f"the engine's kernels {kernels.built} (generic: {kernels.generic_target}), "
+        f"running {kernels.chosen}"
+    )
 
 
 def machine_line() -> str:

@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import MPI_ROOT_ENV, RESULTS, ROOT, SEDSIM, line_block, render  # noqa: E402
-from machine import machine_line  # noqa: E402
+from machine import EngineKernels, engine_kernels, machine_line  # noqa: E402
 
 from sedlab.results import read_frames  # noqa: E402
 
@@ -49,6 +49,11 @@ SINGLE_MODE = "domain-single"
 # the domain scene at one N and one rank, run five times as many steps (see the caveats in
 # templates/scaling.md)
 LONG_MODE = "domain-long"
+# domain mode on one rank with the engine's other kernel variants that this CPU runs
+# (SEDSIM_KERNELS=...): the generic kernels, built for the build's target (x86-64-v2 by
+# default, what a CPU without AVX2 runs), and x86-64-v3 (AVX2) on a host with AVX-512; the mode
+# is this prefix and the variant's name
+VARIANT_MODE = "domain@"
 
 # The scene (SI units).
 D = 5e-4  # grain diameter, m
@@ -89,6 +94,18 @@ LAMMPS_DRAGS = {
 MPI_ENV = MPI_ROOT_ENV
 
 
+def variant_of(mode: str) -> str | None:
+    """The kernel variant a VARIANT_MODE row runs, or None for the other modes."""
+    return mode.removeprefix(VARIANT_MODE) if mode.startswith(VARIANT_MODE) else None
+
+
+def ns_target(target: str) -> float:
+    """Issue 18's bound on the full scene on one core (ns per particle-step) for kernels built
+    for `target`: 16 for x86-64-v2 (two doubles a vector, no fused multiply-add) and older, 8
+    for AVX2 and AVX-512 and any other."""
+    return 16.0 if target in ("x86-64-v2", "x86-64") else 8.0
+
+
 @dataclass
 class Result:
     code: str  # sedsim | lammps
@@ -125,6 +142,8 @@ class Result:
         ranks = f"{self.ranks} rank{'s' if self.ranks > 1 else ''}"
         if self.mode == LONG_MODE:
             return f"sedsim domain {ranks}, {self.steps} steps"
+        if variant_of(self.mode) is not None:
+            return f"sedsim domain {ranks}, {variant_of(self.mode)} kernels"
         mode = "domain, single-precision forces" if self.mode == SINGLE_MODE else self.mode
         return f"sedsim {mode} {ranks}"
 
@@ -401,7 +420,11 @@ def run_sedsim(
     label_mode = "free-stream" if collisions == "none" else mode
     res = Result("sedsim", label_mode, search if collisions != "none" else "none", ranks, n, steps)
     precision = "single" if mode == SINGLE_MODE else "double"
-    engine_mode = "domain" if mode in (SINGLE_MODE, LONG_MODE) else mode
+    variant = variant_of(mode)
+    engine_mode = "domain" if mode in (SINGLE_MODE, LONG_MODE) or variant else mode
+    env = {**os.environ, **MPI_ENV}
+    if variant:
+        env["SEDSIM_KERNELS"] = variant
     over = sedsim_overrides(n, steps, engine_mode, collisions, search, precision)
     missing = missing_keys(schema, over)
     if missing:
@@ -416,9 +439,7 @@ def run_sedsim(
     for rep in range(repeats):
         outdir = tmp / f"sedsim-{label_mode}-{search}-{ranks}-{n}-{rep}"
         cmd = mpirun(ranks) + [str(SEDSIM), *args, "-o", str(outdir)]
-        proc = subprocess.run(
-            cmd, capture_output=True, text=True, env={**os.environ, **MPI_ENV}, timeout=600
-        )
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
         if proc.returncode != 0:
             res.status = f"failed: exit {proc.returncode}: " + " ".join(proc.stderr.split())[-300:]
             return res
@@ -428,6 +449,9 @@ def run_sedsim(
             return res
         if int(timing["ranks"]) != ranks:
             res.status = f"failed: timing.json says {timing['ranks']} ranks"
+            return res
+        if variant and timing.get("kernels") != variant:
+            res.status = f"failed: timing.json says kernels {timing.get('kernels')}"
             return res
         per_rank = timing.get("per_rank", [])
         # the step loop without writing the first and last frames (rank 0 writes them; the others
@@ -864,11 +888,23 @@ def ns_of(r: Result | None) -> float | None:
     return None if r is None else r.ns
 
 
-def targets(results: list[Result], sizes: list[int]) -> list[tuple[str, str, str]]:
-    """(target, measured, verdict) rows."""
+def targets(
+    results: list[Result], sizes: list[int], kernels: EngineKernels | None = None
+) -> list[tuple[str, str, str]]:
+    """(target, measured, verdict) rows; `kernels`: the engine's variants, which set the bound
+    on the full scene (ns_target) and name the rows (None: 8 ns, unnamed)."""
     rows = []
     big = [n for n in (100_000, 1_000_000) if n in sizes]
-    for mode in ("replicated", "domain", SINGLE_MODE):
+    chosen = f" ({kernels.chosen} kernels)" if kernels else ""
+    bound = ns_target(kernels.target_of(kernels.chosen)) if kernels else 8.0
+    variants = sorted({v for r in results if (v := variant_of(r.mode)) is not None})
+    modes = ("replicated", "domain", SINGLE_MODE)
+    full_scene = [(mode, f"{mode}{chosen}", bound) for mode in modes]
+    for v in variants:
+        target = kernels.target_of(v) if kernels else v
+        name = f"domain, {v} kernels" + (f" (built for {target})" if target != v else "")
+        full_scene.append((VARIANT_MODE + v, name, ns_target(target)))
+    for mode, name, limit in full_scene:
         vals = {n: ns_of(find(results, "sedsim", mode, 1, n, "cells")) for n in big}
         if not big:
             verdict, meas = "not measured (--quick)", "-"
@@ -876,9 +912,10 @@ def targets(results: list[Result], sizes: list[int]) -> list[tuple[str, str, str
             verdict = "not available"
             meas = ", ".join(f"N={n:.0e}: {fmt(v)}" for n, v in vals.items())
         else:
-            verdict = "holds" if all(v <= 8.0 for v in vals.values()) else "does not hold"
+            verdict = "holds" if all(v <= limit for v in vals.values()) else "does not hold"
             meas = ", ".join(f"N={n:.0e}: {v:.3g} ns" for n, v in vals.items())
-        rows.append((f"full scene <= 8 ns/particle-step/core, 1 rank, {mode}", meas, verdict))
+        label = f"full scene <= {limit:g} ns/particle-step/core, 1 rank, {name}"
+        rows.append((label, meas, verdict))
     for mode in ("replicated", "domain"):
         lo, hi = 10_000, 1_000_000
         if lo not in sizes or hi not in sizes:
@@ -1078,7 +1115,9 @@ def write_md(
         results=line_block(table),
         ratios=line_block(ratios),
         decks=line_block(decks),
-        targets=line_block(f"| {t} | {m} | {v} |" for t, m, v in targets(results, sizes)),
+        targets=line_block(
+            f"| {t} | {m} | {v} |" for t, m, v in targets(results, sizes, engine_kernels())
+        ),
         active=active_section(active) if active else "",
         kernels=kernel_section(costs),
         missing=render("scaling_missing", items=line_block(f"- {s}" for s in missing))
@@ -1110,6 +1149,8 @@ def plot(results: list[Result], sizes: list[int], stem: Path) -> None:
             return dict(color="tab:green", marker="v", ls=":")
         if r.search == "all-pairs":
             return dict(color="tab:red", marker="x", ls="-")
+        if variant_of(r.mode) is not None:
+            return dict(color="tab:cyan", marker="s", ls=":")
         color = {"replicated": "tab:blue", "domain": "tab:orange"}.get(r.mode, "tab:brown")
         return dict(color=color, marker="o" if r.mode == "replicated" else "^", ls=dashed)
 
@@ -1217,6 +1258,9 @@ def main() -> int:
         subprocess.run(["make", "-C", str(ROOT / "engine")], check=True)
     schema = sedsim_schema()
     lmp = lammps_binary()
+    kernels = engine_kernels()
+    # the other kernel variants this CPU runs, each at the sizes of the full scene's target
+    other_kernels = [v for v in kernels.runs_here if v != kernels.chosen] if kernels else []
     results: list[Result] = []
     lammps_log: list[str] = []
 
@@ -1248,7 +1292,8 @@ def main() -> int:
                 if k >= repeats_for(n, quick):
                     continue
                 steps = steps_for(n, quick)
-                for mode, ranks, collisions in configs:
+                variants = [(VARIANT_MODE + v, 1, "hard-sphere") for v in other_kernels]
+                for mode, ranks, collisions in configs + (variants if n >= 100_000 else []):
                     r = run_sedsim(schema, n, steps, ranks, mode, collisions, "cells", tmp, 1)
                     runs.setdefault((n, "sedsim", mode, ranks, collisions), []).append(r)
                 if lmp is not None:

@@ -77,6 +77,25 @@ void kernels_describe(char *out, size_t n)
                                  v[k].runs_here ? "" : " (not on this CPU)");
 }
 
+const char *kernels_generic_target(void)
+{
+#if defined(__x86_64__) && defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512VL__)
+    return "x86-64-v4";
+#elif defined(__x86_64__) && defined(__AVX2__) && defined(__FMA__) && defined(__BMI2__)
+    return "x86-64-v3";
+#elif defined(__x86_64__) && defined(__SSE4_2__) && defined(__POPCNT__)
+    return "x86-64-v2";
+#elif defined(__x86_64__)
+    return "x86-64";
+#elif defined(__aarch64__) && defined(__ARM_FEATURE_SVE)
+    return "aarch64 (SVE)";
+#elif defined(__aarch64__)
+    return "aarch64";
+#else
+    return "this machine's base target";
+#endif
+}
+
 AdvanceResult advance_grains(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
     if (!chosen) choose();

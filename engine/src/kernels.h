@@ -22,5 +22,8 @@ const char *kernels_chosen(void);
 /* The variants built into this binary and whether this CPU runs each, as text for --version:
  * "generic, x86-64-v3, x86-64-v4 (not on this CPU)". */
 void kernels_describe(char *out, size_t n);
+/* The instruction set the generic kernels are built for (the build's ARCH, from the compiler's
+ * predefined macros): "x86-64-v2" by default on x86-64, "aarch64" on ARM. */
+const char *kernels_generic_target(void);
 
 #endif

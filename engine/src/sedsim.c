@@ -150,8 +150,8 @@ int main(int argc, char **argv)
         if (root && args.version) {
             char kernels[160];
             kernels_describe(kernels, sizeof kernels);
-            printf("sedsim %s\nkernels: %s; this run would use %s\n", SEDSIM_VERSION, kernels,
-                   kernels_chosen());
+            printf("sedsim %s\nkernels: %s; this run would use %s\ngeneric kernels: %s\n",
+                   SEDSIM_VERSION, kernels, kernels_chosen(), kernels_generic_target());
         }
         return finish(diag.count ? EXIT_BAD_INPUT : EXIT_DONE, &diag);
     }

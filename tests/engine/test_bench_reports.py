@@ -248,3 +248,32 @@ def test_render_refuses_a_missing_or_unused_field(
         common.render("t", x=1)
     with pytest.raises(KeyError, match=r"no place for \['w'\]"):
         common.render("t", x=1, y=2, w=3)
+
+
+@pytest.mark.parametrize("generic_ns, verdict", [(15.0, "holds"), (17.0, "does not hold")])
+def test_scaling_holds_each_kernel_variant_to_its_own_bound(generic_ns: float, verdict: str):
+    """The full scene's bound follows the kernels' instruction set (issue 18: 8 ns with AVX2 and
+    AVX-512, 16 ns with x86-64-v2), and each variant's rows are named by it."""
+    sc = load_bench("scaling")
+    machine = load_bench("machine")
+    kernels = machine.EngineKernels(
+        built="generic, x86-64-v3, x86-64-v4",
+        runs_here=["generic", "x86-64-v3", "x86-64-v4"],
+        chosen="x86-64-v4",
+        generic_target="x86-64-v2",
+    )
+    results = [
+        sc.Result("sedsim", mode, "cells", 1, n, 200, wall_seconds=ns * n * 200 * 1e-9)
+        for n in (100_000, 1_000_000)
+        for mode, ns in (
+            ("domain", 7.5),
+            (sc.VARIANT_MODE + "x86-64-v3", 8.5),
+            (sc.VARIANT_MODE + "generic", generic_ns),
+        )
+    ]
+    rows = {t: (m, v) for t, m, v in sc.targets(results, [100_000, 1_000_000], kernels)}
+    name = "full scene <= {} ns/particle-step/core, 1 rank, {}"
+    assert rows[name.format(8, "domain (x86-64-v4 kernels)")][1] == "holds"
+    assert rows[name.format(8, "domain, x86-64-v3 kernels")][1] == "does not hold"
+    generic = rows[name.format(16, "domain, generic kernels (built for x86-64-v2)")]
+    assert generic == (f"N=1e+05: {generic_ns:.3g} ns, N=1e+06: {generic_ns:.3g} ns", verdict)

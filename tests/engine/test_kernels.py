@@ -147,6 +147,32 @@ def test_every_collision_kernel_variant_gives_the_generic_trajectories(
             assert err <= 1e-9 * np.abs(base[key]).max(), (variant, key, err)
 
 
+def test_version_names_what_the_generic_kernels_are_built_for() -> None:
+    """`sedsim --version` says which instruction set the generic kernels take (the bench holds
+    each variant to its own bound): x86-64-v2 in the default x86-64 build, which adds v3, v4."""
+    p = subprocess.run(
+        [str(ROOT / "engine" / "build" / "sedsim"), "--version"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    line = next(x for x in p.stdout.splitlines() if x.startswith("generic kernels: "))
+    target = line.removeprefix("generic kernels: ")
+    variants, _ = kernel_variants()
+    if "x86-64-v3" in p.stdout:
+        assert target == "x86-64-v2"
+    else:
+        assert target in (
+            "x86-64",
+            "x86-64-v2",
+            "x86-64-v3",
+            "x86-64-v4",
+            "aarch64",
+            "aarch64 (SVE)",
+        )
+    assert "generic" in variants
+
+
 def test_a_kernel_variant_the_cpu_cannot_run_is_refused(sedsim, monkeypatch) -> None:
     monkeypatch.setenv("SEDSIM_KERNELS", "x86-64-v9")
     r = sedsim()
