@@ -64,17 +64,24 @@ build/vector_math: tools/vector_math.c src/fastmath.h src/fastmath_table.h src/f
 	$(CC) $(filter-out -march=%,$(CFLAGS)) -march=x86-64-v3 $(shell pkg-config --cflags sleef) \
 	    -o $@ tools/vector_math.c src/fastmath_table.c $(shell pkg-config --libs sleef) -lmvec -lm
 
-# aarch64 (NEON): the kernels that need no library but libm, cross-compiled and linked
-# statically, so that they run under qemu-aarch64 (tests/engine/test_kernels.py); the
-# compiler's report of the loops it made into vector code goes beside them (.vec)
+# aarch64: the kernels that need no library but libm, cross-compiled and linked statically, so
+# that they run under qemu-aarch64 (tests/engine/test_kernels.py), for NEON (build/aarch64) and
+# for SVE (build/aarch64-sve: vector-length-agnostic code, what -march=native gives on a CPU
+# with SVE); the compiler's report of the loops it made into vector code goes beside them (.vec)
 AARCH64_CC = aarch64-linux-gnu-gcc
 AARCH64_FLAGS = -O3 -fno-math-errno -fno-trapping-math -fopenmp-simd -std=c11 -D_GNU_SOURCE \
                 -Wall -Wextra -Wno-unused-parameter -static
-aarch64: build/aarch64/test_fastmath build/aarch64/test_force_loop
-build/aarch64/test_%: tests/test_%.c src/fastmath_table.c $(wildcard src/*.h) | build/aarch64
-	$(AARCH64_CC) $(AARCH64_FLAGS) -fopt-info-vec-optimized=$@.vec -o $@ $< src/fastmath_table.c -lm
-build/aarch64:
-	mkdir -p $@
+AARCH64_TARGETS = aarch64 aarch64-sve
+AARCH64_FLAGS_aarch64 =
+AARCH64_FLAGS_aarch64-sve = -march=armv8.2-a+sve
+aarch64: $(foreach t,$(AARCH64_TARGETS),build/$(t)/test_fastmath build/$(t)/test_force_loop)
+define AARCH64_TEST
+build/$(1)/test_%: tests/test_%.c src/fastmath_table.c $$(wildcard src/*.h)
+	@mkdir -p $$(@D)
+	$$(AARCH64_CC) $$(AARCH64_FLAGS) $$(AARCH64_FLAGS_$(1)) -fopt-info-vec-optimized=$$@.vec \
+	    -o $$@ $$< src/fastmath_table.c -lm
+endef
+$(foreach t,$(AARCH64_TARGETS),$(eval $(call AARCH64_TEST,$(t))))
 
 # the engine under AddressSanitizer and UndefinedBehaviorSanitizer, for the fuzz tests
 # (tests/engine/test_fuzz.py): any report ends the run with exit 99; line tables only (-g1) are

@@ -206,25 +206,44 @@ CROSS = shutil.which("aarch64-linux-gnu-gcc")
 QEMU = shutil.which("qemu-aarch64")
 
 
+# each aarch64 build (engine/Makefile's AARCH64_TARGETS): the compiler's word for its vector
+# code, and the CPUs it is run on under qemu-aarch64 (SVE's at vector lengths of 128, 256 and
+# 512 bits, as on Neoverse V2, V1 and A64FX: the code is the same for every length)
+AARCH64_BUILDS = {
+    "aarch64": ("using 16 byte vectors", [[]]),
+    "aarch64-sve": (
+        "using variable length vectors",
+        [["-cpu", f"max,sve-default-vector-length={n}"] for n in (16, 32, 64)],
+    ),
+}
+
+
 @pytest.mark.skipif(
     CROSS is None or QEMU is None, reason="no aarch64 cross compiler or qemu-aarch64"
 )
-def test_aarch64_build_makes_neon_code_of_the_force_loop_and_runs() -> None:
-    """`make -C engine aarch64`: every loop of forces_of_grains becomes NEON vector code (the
-    compiler's own report), and the cross-built kernels pass under qemu-aarch64."""
-    build = ROOT / "engine" / "build" / "aarch64"
+@pytest.mark.parametrize("target", sorted(AARCH64_BUILDS))
+def test_aarch64_build_makes_vector_code_of_the_force_loop_and_runs(target: str) -> None:
+    """`make -C engine aarch64`: every loop of forces_of_grains becomes NEON vector code, and SVE
+    code in the SVE build (the compiler's own report), and the cross-built kernels pass under
+    qemu-aarch64."""
+    build = ROOT / "engine" / "build" / target
     p = subprocess.run(
         ["make", "-C", str(ROOT / "engine"), "aarch64"], capture_output=True, text=True, timeout=300
     )
     assert p.returncode == 0, p.stdout + p.stderr
+    vector_code, cpus = AARCH64_BUILDS[target]
     report = (build / "test_force_loop.vec").read_text()
     lines = force_loop_lines()
     assert len(lines) == 3  # the flow, the drag, the other forces
-    vectorised = [x for x in report.splitlines() if "loop vectorized using 16 byte" in x]
+    vectorised = [x for x in report.splitlines() if f"loop vectorized {vector_code}" in x]
     for line in lines:
         assert any(f"forces_real.h:{line}:" in x for x in vectorised), (line, report)
-    for cmd in (["test_force_loop"], ["test_fastmath", "100000"]):
-        run = subprocess.run(
-            [str(QEMU), str(build / cmd[0]), *cmd[1:]], capture_output=True, text=True, timeout=300
-        )
-        assert run.returncode == 0, run.stdout + run.stderr
+    for cpu in cpus:
+        for cmd in (["test_force_loop"], ["test_fastmath", "100000"]):
+            run = subprocess.run(
+                [str(QEMU), *cpu, str(build / cmd[0]), *cmd[1:]],
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
+            assert run.returncode == 0, (cpu, run.stdout + run.stderr)
