@@ -2,7 +2,9 @@
 
 Runs the full sediment scene (log-law flow, Schiller-Naumann drag, shear lift, hard-sphere
 collisions, rough bed, about 5 % solids) with the engine at N = 1e3 ... 1e6 grains, on 1 and 2 MPI
-ranks, in both parallel modes (replicated and domain); a free-streaming floor without collisions;
+ranks, in both parallel modes (replicated and domain); at 1e5 and 1e6 on one rank with each other
+kernel variant the CPU runs (the generic x86-64-v2 kernels; x86-64-v3 on an AVX-512 host), each
+held to its own bound; a free-streaming floor without collisions;
 the replicated all-pairs search at small N; and LAMMPS (pair gran/hooke, fix gravity, fix wall/gran,
 drag and lift toward the flow through fix addforce, deck bench/lammps/in.sediment) on the same N,
 box and number of steps.
@@ -13,7 +15,7 @@ friction, against LAMMPS gran/hooke/history (deck bench/lammps/in.active).
 Writes bench/results/scaling.csv, scaling_active.csv, scaling.md, scaling.png, scaling.svg and
 lammps_runs.log.
 
-    .venv/bin/python bench/scaling.py           # the full set, about 5-10 minutes on 2 cores
+    .venv/bin/python bench/scaling.py           # the full set, about 15 minutes on 2 cores
     .venv/bin/python bench/scaling.py --quick   # N = 1e3 and 1e4 only, fewer steps
     .venv/bin/python bench/scaling.py --active-only --active-sizes 1e4   # those rows alone
 """
