@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from .conftest import MPI_ENV, ROOT, Result
+from .conftest import MPI_ENV, ROOT, Result, load_bench
 
 
 def test_fast_power_log_and_exp_match_libm():
@@ -33,19 +33,19 @@ def test_fastmath_tables_are_what_their_generator_writes(part: str):
     assert p.stdout == (ROOT / "engine" / "src" / f"fastmath_table.{part}").read_text()
 
 
+def engine_kernels():
+    """The engine's kernel variants as `sedsim --version` names them (bench/machine.py reads
+    that text, for the tests as for the benches)."""
+    load_bench("common")  # what machine.py imports
+    kernels = load_bench("machine").engine_kernels()
+    assert kernels is not None, "sedsim --version names no kernels"
+    return kernels
+
+
 def kernel_variants() -> tuple[list[str], str]:
     """The advance's variants this binary holds that this CPU runs, and the one it picks."""
-    p = subprocess.run(
-        [str(ROOT / "engine" / "build" / "sedsim"), "--version"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert p.returncode == 0, p.stderr
-    line = next(x for x in p.stdout.splitlines() if x.startswith("kernels: "))
-    built, chosen = line.removeprefix("kernels: ").split("; this run would use ")
-    runs = [v for v in built.split(", ") if "not on this CPU" not in v]
-    return runs, chosen
+    kernels = engine_kernels()
+    return kernels.runs_here, kernels.chosen
 
 
 # the sediment scene with collisions, mixed sizes, so that every kernel path is taken
@@ -150,19 +150,11 @@ def test_every_collision_kernel_variant_gives_the_generic_trajectories(
 def test_version_names_what_the_generic_kernels_are_built_for() -> None:
     """`sedsim --version` says which instruction set the generic kernels take (the bench holds
     each variant to its own bound): x86-64-v2 in the default x86-64 build, which adds v3, v4."""
-    p = subprocess.run(
-        [str(ROOT / "engine" / "build" / "sedsim"), "--version"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    line = next(x for x in p.stdout.splitlines() if x.startswith("generic kernels: "))
-    target = line.removeprefix("generic kernels: ")
-    variants, _ = kernel_variants()
-    if "x86-64-v3" in p.stdout:
-        assert target == "x86-64-v2"
+    kernels = engine_kernels()
+    if "x86-64-v3" in kernels.built:
+        assert kernels.generic_target == "x86-64-v2"
     else:
-        assert target in (
+        assert kernels.generic_target in (
             "x86-64",
             "x86-64-v2",
             "x86-64-v3",
@@ -170,7 +162,7 @@ def test_version_names_what_the_generic_kernels_are_built_for() -> None:
             "aarch64",
             "aarch64 (SVE)",
         )
-    assert "generic" in variants
+    assert "generic" in kernels.runs_here
 
 
 def test_a_kernel_variant_the_cpu_cannot_run_is_refused(sedsim, monkeypatch) -> None:
