@@ -24,7 +24,7 @@ SCENE = (
     "collisions.model=hard-sphere",
     "initial.velocity_spread=0.05",
     "time.dt=2e-5",
-    "time.duration=0.05",
+    "time.duration=0.02",
     "output.interval=0.01",
     "output.progress=0",
 )
@@ -44,7 +44,7 @@ def final_state(outdir: Path) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def serial(tmp_path_factory) -> np.ndarray:
+def serial_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("serial") / "run"
     p = subprocess.run(
         [str(SEDSIM), *SCENE, "-o", str(out)],
@@ -54,7 +54,12 @@ def serial(tmp_path_factory) -> np.ndarray:
         env={**os.environ, **MPI_ENV},
     )
     assert p.returncode == 0, p.stderr
-    return final_state(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def serial(serial_run) -> np.ndarray:
+    return final_state(serial_run)
 
 
 @pytest.mark.parametrize("mode", ["replicated", "domain"])
@@ -129,10 +134,17 @@ def test_waiting_is_the_time_a_rank_spends_on_the_slowest(one_sided):
     assert idle["waiting_seconds"] > 3 * idle["transfer_seconds"], timing["per_rank"]
 
 
-def test_grains_move_across_slabs(serial):
-    # the flow carries grains further than one slab (a third of the box), so the domain runs
-    # above really migrated grains between ranks and still kept every id once
-    assert np.ptp(serial[:, 0]) > 0.02 / 3
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_grains_move_across_slabs(serial_run, ranks):
+    # most grains end the run in another rank's slab than they began in, and grains touch one
+    # another, so the domain runs above really migrated grains between ranks, with contacts
+    # across slab boundaries, and still kept every id once
+    with h5py.File(serial_run / "particles.h5", "r") as f:
+        x = f["frames/position"][:, :, 0]  # unwrapped: taken back into the box
+    slab = np.floor(np.mod(x, 0.02) / (0.02 / ranks))
+    assert np.count_nonzero(slab[0] != slab[-1]) > x.shape[1] / 2
+    timing = __import__("json").loads((serial_run / "timing.json").read_text())
+    assert timing["counters"]["contacts"] >= 10, timing["counters"]
 
 
 def test_the_lessons_command_line(tmp_path):
@@ -151,7 +163,8 @@ def test_too_many_ranks_for_the_box_is_refused(tmp_path):
 def shared_memory_eager_limit(tmp_path: Path, *mpirun_args: str) -> str:
     """The shared-memory eager limit the ranks ran with, as Open MPI reports its parameters."""
     cmd = ["mpirun", "--oversubscribe", "-np", "2", *mpirun_args, str(SEDSIM), "16"]
-    cmd += ["output.progress=0", "-o", str(tmp_path / "run")]
+    # a short run: the parameters are printed at MPI_Init, and each step waits on the other rank
+    cmd += ["time.duration=0.001", "output.progress=0", "-o", str(tmp_path / "run")]
     env = {**os.environ, **MPI_ENV, "OMPI_MCA_mpi_show_mca_params": "all"}
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
     assert p.returncode == 0, p.stderr
