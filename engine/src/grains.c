@@ -68,6 +68,19 @@ void grains_forget_contacts(Grains *g, size_t from, size_t to)
     if (g->memory && to > from) empty_memory(g->memory + CONTACT_MEMORY * from, CONTACT_MEMORY * (to - from));
 }
 
+void grains_vx_range(const Grains *g, size_t lo, size_t hi, double *vx_max, double *vx_min)
+{
+    const double *vx = g->vx + lo;
+    const size_t n = hi > lo ? hi - lo : 0;
+    double most = -INFINITY, least = INFINITY;
+#pragma omp simd reduction(max : most) reduction(min : least)
+    for (size_t j = 0; j < n; j++) {
+        most = vx[j] > most ? vx[j] : most;
+        least = vx[j] < least ? vx[j] : least;
+    }
+    *vx_max = most, *vx_min = least;
+}
+
 void grains_reserve(Grains *g, size_t capacity)
 {
     if (capacity <= g->capacity) return;

@@ -107,6 +107,9 @@ void grains_free(Grains *g);
 void grains_enable_memory(Grains *g);
 /* Empties the contact memory of grains from..to-1 (if the grains keep one). */
 void grains_forget_contacts(Grains *g, size_t from, size_t to);
+/* The largest and smallest streamwise velocity (m/s) of grains lo..hi-1 (-inf and +inf for
+ * none; a NaN is passed over). */
+void grains_vx_range(const Grains *g, size_t lo, size_t hi, double *vx_max, double *vx_min);
 
 /* Unwrapped position component of grain i (continuous across periodic boundaries). */
 static inline double grains_unwrapped(double x, int32_t image, double length)

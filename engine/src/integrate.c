@@ -90,8 +90,6 @@ void advance_merge(AdvanceResult *into, AdvanceResult part)
     if (into->first_bad < 0) into->first_bad = part.first_bad;
     if (part.max_speed > into->max_speed) into->max_speed = part.max_speed;
     if (part.max_step > into->max_step) into->max_step = part.max_step;
-    if (part.vx_max > into->vx_max) into->vx_max = part.vx_max;
-    if (part.vx_min < into->vx_min) into->vx_min = part.vx_min;
 }
 
 double integrator_stability_limit(int integrator)
@@ -452,31 +450,12 @@ typedef struct Block {
 /* The fastest grain and the farthest move, as bit patterns: squares of doubles are
  * non-negative, and with the sign bit cleared (a NaN may carry one) they order like their bits
  * as signed integers, NaN's pattern above infinity's, so one integer maximum finds the fastest
- * grain and any non-finite state at once. The extremes of the streamwise velocity as order keys
- * (see velocity_key). Signed integer extremes make vector code of two instructions each on
- * AVX2 (a compare and a blend; unsigned ones take two more), where those of doubles would make
- * none (the compiler keeps the order in which NaNs would be met). */
+ * grain and any non-finite state at once. Signed integer maxima make vector code of two
+ * instructions each on AVX2 (a compare and a blend; unsigned ones take two more), where those
+ * of doubles would make none (the compiler keeps the order in which NaNs would be met). */
 typedef struct Extremes {
     int64_t speed2, move2; /* m^2/s^2 and m^2 */
-    int64_t vx_hi, vx_lo;  /* keys of m/s */
 } Extremes;
-
-/* A double's bits made into a signed integer that orders like the double: the bits below the
- * sign flipped for negative numbers. The same undoes it (velocity_of_key). */
-HOT_INLINE int64_t flip_negative(int64_t bits)
-{
-    return bits ^ ((bits < 0 ? (int64_t)-1 : 0) & INT64_MAX);
-}
-
-HOT_INLINE int64_t velocity_key(double v)
-{
-    return flip_negative((int64_t)fastmath_double_to_bits(v));
-}
-
-static double velocity_of_key(int64_t key)
-{
-    return fastmath_bits_to_double((uint64_t)flip_negative(key));
-}
 
 /* The bits of a square (>= 0, or NaN) as a signed integer that orders like it */
 HOT_INLINE int64_t square_key(double square)
@@ -488,9 +467,6 @@ HOT_INLINE void extremes_add(Extremes *e, const double x[3], const double x0[3],
                              double drift_x)
 {
     double dx = (x[0] - x0[0]) - drift_x, dy = x[1] - x0[1], dz = x[2] - x0[2];
-    const int64_t vx = velocity_key(v[0]);
-    e->vx_hi = vx > e->vx_hi ? vx : e->vx_hi;
-    e->vx_lo = vx < e->vx_lo ? vx : e->vx_lo;
     const int64_t s = square_key(MUL_ADD(v[2], v[2], MUL_ADD(v[1], v[1], v[0] * v[0])));
     const int64_t d = square_key(MUL_ADD(dz, dz, MUL_ADD(dy, dy, dx * dx)));
     e->speed2 = s > e->speed2 ? s : e->speed2;
@@ -552,8 +528,7 @@ static AdvanceResult block_result(const Stepper *st, const Grains *g, size_t lo,
                                   Extremes e)
 {
     AdvanceResult res = {-1, sqrt(fastmath_bits_to_double((uint64_t)e.speed2)),
-                         sqrt(fastmath_bits_to_double((uint64_t)e.move2)), velocity_of_key(e.vx_hi),
-                         velocity_of_key(e.vx_lo)};
+                         sqrt(fastmath_bits_to_double((uint64_t)e.move2))};
     const double max_speed2 = st->max_speed * st->max_speed;
     if (e.speed2 > square_key(max_speed2) || e.move2 >= square_key(INFINITY))
         for (size_t i = lo; i < hi; i++) {
@@ -689,7 +664,7 @@ advance_block(const Stepper *stepper, Grains *grains, size_t lo, size_t hi, cons
     const bool in_place = integrator != INT_RK4;
     /* read once: the compiler cannot tell that the stores below leave the radii alone */
     const double radius_alike = g->radius[0];
-    Extremes e = {0, 0, velocity_key(-INFINITY), velocity_key(INFINITY)};
+    Extremes e = {0, 0};
     int64_t any_flagged = 0; /* most blocks have none: their corrections' scan is skipped */
     const double drift_x = st->drift_x;
 #pragma GCC ivdep
@@ -803,7 +778,7 @@ static AdvanceBlock choose_kernel(const Stepper *st, const Grains *g)
 
 AdvanceResult ADVANCE_GRAINS(Stepper *st, Grains *g, size_t lo, size_t hi)
 {
-    AdvanceResult res = {-1, 0.0, 0.0, -INFINITY, INFINITY};
+    AdvanceResult res = {-1, 0.0, 0.0};
     const AdvanceBlock advance = choose_kernel(st, g);
     for (size_t start = lo; start < hi; start += BLOCK) {
         size_t end = hi - start > BLOCK ? start + BLOCK : hi;

@@ -82,7 +82,6 @@ typedef struct AdvanceResult {
     double max_speed;        /* m/s, fastest grain after the step */
     double max_step;         /* m, farthest any grain moved in this step, less drift_x along x:
                                 two grains come closer by at most twice this, whatever drift_x */
-    double vx_max, vx_min;   /* m/s, the extremes of the streamwise velocity after the step */
 } AdvanceResult;
 
 /* Advances grains lo..hi-1 by one time step (their collision kicks already added to their

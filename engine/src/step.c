@@ -17,6 +17,10 @@
 #include "scene_init.h"
 #include "timers.h"
 
+/* Steps between two looks at the grains' streamwise velocities for the drift: a pass of its
+ * own over them, which the advance's loop then need not keep two more extremes for */
+#define DRIFT_STRIDE 8
+
 /* All grains on rank 0 (gathered in domain mode). */
 const Grains *run_all_grains(Run *r)
 {
@@ -240,9 +244,17 @@ int run_steps(Run *r)
 
         /* checks, in one reduction: the fastest grain, the first blown-up id, the farthest move
          * of this step less its drift (their sum over steps bounds how much closer any two
-         * grains came since the regroup), and the extremes of the streamwise velocity */
+         * grains came since the regroup), and every DRIFT_STRIDE steps the extremes of the
+         * streamwise velocity */
+        const bool drift_due = collide && (step - 1) % DRIFT_STRIDE == 0;
+        double vx_max = -INFINITY, vx_min = INFINITY;
+        if (drift_due) { /* the list's bookkeeping: timed with the collisions */
+            double t0 = wall_now();
+            grains_vx_range(g, lo, hi, &vx_max, &vx_min);
+            timer_add(T_COLLIDE, t0);
+        }
         double check[5] = {res.max_speed, res.first_bad >= 0 ? -(double)g->id[res.first_bad] : -INFINITY,
-                           res.max_step, res.vx_max, -res.vx_min};
+                           res.max_step, vx_max, -vx_min};
         if (comm_size() > 1) { /* the step's first collective: here every rank waits for the
                                   slowest, and the five numbers themselves take microseconds */
             double t0 = wall_now();
@@ -263,11 +275,14 @@ int run_steps(Run *r)
             return EXIT_BLOWUP;
         }
         bool regroup_due = collide && collider_moved(&r->collider, check[2]);
-        /* the next step's drift: the middle of this step's streamwise velocities, the same on
-         * every rank. Grains carried by the flow then rebuild the list only as they move apart
-         * from one another (bench/results/engine_notes.md) */
-        const double mid_vx = 0.5 * (check[3] - check[4]);
-        r->stepper.drift_x = isfinite(mid_vx) ? mid_vx * r->scene->dt : 0.0;
+        /* the next steps' drift: the middle of the streamwise velocities, the same on every
+         * rank. Grains carried by the flow then rebuild the list only as they move apart from
+         * one another (bench/results/engine_notes.md). Any drift keeps the bound above true, so
+         * it is refreshed only every DRIFT_STRIDE steps, by a pass of its own */
+        if (drift_due) {
+            const double mid_vx = 0.5 * (check[3] - check[4]);
+            r->stepper.drift_x = isfinite(mid_vx) ? mid_vx * r->scene->dt : 0.0;
+        }
         exchange(r, regroup_due);
         if ((step % r->frame_stride == 0 || step == r->steps) && write_frame(r, step) != 0)
             return EXIT_OUTPUT;
