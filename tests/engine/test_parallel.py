@@ -11,6 +11,8 @@ import h5py
 import numpy as np
 import pytest
 
+from sedlab.results import read_frames, read_timing
+
 from .conftest import MPI_ENV, SEDSIM
 
 # A dense, flowing scene: grains cross slab boundaries and collide often.
@@ -70,7 +72,7 @@ def test_same_result_in_every_mode_and_rank_count(tmp_path, serial, mode, ranks)
     state = final_state(tmp_path / "run")
     scale = np.abs(serial).max(axis=0)
     assert np.all(np.abs(state - serial) <= 1e-12 * scale), np.abs(state - serial).max(axis=0)
-    timing = __import__("json").loads((tmp_path / "run" / "timing.json").read_text())
+    timing = read_timing(tmp_path / "run")
     assert timing["ranks"] == ranks and len(timing["per_rank"]) == ranks
     particle_steps = timing["particles"] * timing["steps"]
     assert timing["particles"] == 300
@@ -128,7 +130,7 @@ def test_a_rank_whose_slab_is_empty_runs(one_sided):
 def test_waiting_is_the_time_a_rank_spends_on_the_slowest(one_sided):
     # rank 1 has no grain to advance and waits at each step's checks for rank 0: its time
     # shows as waiting, not as transfer
-    timing = __import__("json").loads((one_sided / "timing.json").read_text())
+    timing = read_timing(one_sided)
     busy, idle = timing["per_rank"]
     assert idle["waiting_seconds"] > 0.5 * busy["compute_seconds"], timing["per_rank"]
     assert idle["waiting_seconds"] > 3 * idle["transfer_seconds"], timing["per_rank"]
@@ -139,11 +141,10 @@ def test_grains_move_across_slabs(serial_run, ranks):
     # most grains end the run in another rank's slab than they began in, and grains touch one
     # another, so the domain runs above really migrated grains between ranks, with contacts
     # across slab boundaries, and still kept every id once
-    with h5py.File(serial_run / "particles.h5", "r") as f:
-        x = f["frames/position"][:, :, 0]  # unwrapped: taken back into the box
+    x = read_frames(serial_run / "particles.h5").position[:, :, 0]  # unwrapped: back in the box
     slab = np.floor(np.mod(x, 0.02) / (0.02 / ranks))
     assert np.count_nonzero(slab[0] != slab[-1]) > x.shape[1] / 2
-    timing = __import__("json").loads((serial_run / "timing.json").read_text())
+    timing = read_timing(serial_run)
     assert timing["counters"]["contacts"] >= 10, timing["counters"]
 
 
