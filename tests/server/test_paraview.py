@@ -51,15 +51,26 @@ print("RESULT " + json.dumps({"times": times, "points": info.GetNumberOfPoints()
 """
 
 
+def offscreen_pvpython(*args: str, timeout: float) -> subprocess.CompletedProcess:
+    """pvpython with these arguments on an X server of its own (xvfb-run). ParaView connects to
+    the server more than once as it starts (its OpenGL check opens a window of its own); Xvfb
+    by default resets when its last client leaves, and a connection made during that reset is
+    refused ("bad X server connection": 7 of 16 runs under two busy processes), so the server is
+    told not to reset (0 of 20). A refused window is still tried again, a few times."""
+    server = "-screen 0 1280x1024x24 -noreset"
+    command = [str(XVFB), "-a", "-s", server, str(PVPYTHON), "--force-offscreen-rendering", *args]
+    for attempt in range(4):
+        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+        if "CreateAWindow" not in done.stderr:
+            break
+        time.sleep(1 + attempt)
+    return done
+
+
 def pvpython(tmp_path: Path, script: str, *args: str) -> dict:
     path = tmp_path / "check.py"
     path.write_text(script)
-    done = subprocess.run(
-        [str(XVFB), "-a", str(PVPYTHON), "--force-offscreen-rendering", str(path), *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    done = offscreen_pvpython(str(path), *args, timeout=120)
     assert done.returncode == 0, done.stderr
     line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
     return json.loads(line.removeprefix("RESULT "))
@@ -132,14 +143,8 @@ def test_the_shipped_script_shows_every_grain_at_true_size(shared_lab: Lab, tmp_
     names = fetch((shared_lab, who, run), "vtk.zip", tmp_path)
     assert {"open_in_paraview.py", "scene.json", "particles.pvd"} <= set(names)
     picture = tmp_path / "top.png"
-    command = [str(XVFB), "-a", str(PVPYTHON), "--force-offscreen-rendering"]
-    command += [str(tmp_path / "open_in_paraview.py"), str(picture), "--view", "top"]
-    command += ["--time", "0", "--width", str(WIDTH)]
-    for attempt in range(4):  # X may refuse the window when Xvfb servers start at once (load)
-        done = subprocess.run(command, capture_output=True, text=True, timeout=150)
-        if "CreateAWindow" not in done.stderr:
-            break
-        time.sleep(1 + attempt)
+    script = [str(tmp_path / "open_in_paraview.py"), str(picture), "--view", "top"]
+    done = offscreen_pvpython(*script, "--time", "0", "--width", str(WIDTH), timeout=150)
     assert done.returncode == 0 and picture.is_file(), done.stderr[-2000:]
     h5 = shared_lab.client.get(run["links"]["files"]["particles.h5"], headers=who)
     (tmp_path / "p.h5").write_bytes(h5.content)
